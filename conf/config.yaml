@@ -1,0 +1,40 @@
+# One run of the study: train -> eval_sim -> eval_real -> replay -> metrics, into paths.run_dir.
+# Pick another action space or task with `action_space=X task=Y` (or `+action_space=X`).
+defaults:
+  - task: reach
+  - action_space: jv
+  - controller: jic
+  - sim: train
+  - dr: box
+  - real: twin
+  - tracking: mlflow
+  - _self_
+
+seed: 0
+stages: [train, eval_sim, eval_real, replay, metrics]
+
+train:
+  frames: 1_500_000       # the training budget, environment steps summed over worlds
+  checkpoint_every: 10    # PPO iterations between checkpoints (a killed run resumes from the last)
+  torch_threads: 2
+  progress: auto          # auto: a bar on a terminal, log lines otherwise; bar | log | none
+
+eval:
+  episodes: 27            # reach: cycles over the goal grid (27 = 3x3x3); push: chained episodes
+  n_envs: 27              # worlds evaluated in parallel in simulation
+  video: false            # render a few evaluation episodes to video and log them to MLflow
+  video_episodes: 2
+  video_fps: 30
+
+paths:
+  root: outputs
+  run_dir: ${paths.root}/runs/${task.name}/${action_space.name}/seed${seed}
+
+hydra:
+  run:
+    dir: ${paths.run_dir}/hydra
+  sweep:
+    dir: ${paths.root}/multirun
+    subdir: ${task.name}/${action_space.name}/seed${seed}
+  job:
+    chdir: false

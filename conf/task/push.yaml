@@ -1,0 +1,41 @@
+# Push: push a wooden box on the table to a goal on the table (paper, appendix).
+name: push
+episode_steps: 300          # 5 s at 60 Hz
+success_epsilon: 0.05       # m, object to goal at episode end
+init_noise: 0.05
+goal_low: [0.35, -0.25, 0.03]    # m, goal area on the table (z: the box's centre height)
+goal_high: [0.7, 0.25, 0.03]
+eval_grid: [3, 3, 1]        # unused by push (its evaluation samples goals and chains episodes)
+object_low: [0.4, -0.15]    # m, object start area (x, y)
+object_high: [0.6, 0.15]
+object_half_size: 0.03      # m, half the box's edge (the scene's box)
+min_goal_distance: 0.1      # m, goals at least this far from the object's start
+max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
+network: [1024, 1024, 512, 256, 128]   # the paper's push MLP
+torque_extra_layers: [1024, 1024]
+rewards:
+  distance: 1.0             # lambda_r, end effector to object
+  length_scale: 0.1
+  exact: 1.0
+  exact_epsilon: 0.05       # end effector within this of the object's centre
+  velocity: 0.005
+  smoothness: 0.01
+  neutral: 0.01
+  limit: 0.1
+  push: 2.0                 # scale of r_push, object to goal
+  collision: 1.0            # lambda_c, end effector below collision_height
+  collision_height: 0.02    # m above the table
+ppo:
+  n_envs: 128
+  steps_per_env: 64
+  epochs: 4
+  minibatches: 4
+  lr: 2.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_epsilon: 0.2
+  entropy_coef: 0.0
+  critic_coef: 0.5
+  max_grad_norm: 1.0
+  init_log_std: -0.5
+  anneal_lr: true

@@ -1,0 +1,3 @@
+enabled: false
+uri: sqlite:///mlflow.db
+experiment: action-space-study

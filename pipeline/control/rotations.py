@@ -1,0 +1,98 @@
+"""Batched rotation helpers (arrays shaped (..., 3, 3) and (..., k)).
+
+CP represents orientation targets in the continuous 6D representation of Zhou et al. (CVPR 2019,
+"On the continuity of rotation representations in neural networks"): the first two columns of the
+rotation matrix. CV commands angular velocity as rates of intrinsic XYZ Euler angles
+(R = Rx(roll) Ry(pitch) Rz(yaw)), as the paper does.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+_EPS = 1e-9
+
+
+def to_6d(rotation: np.ndarray) -> np.ndarray:
+    """First two columns of R, concatenated: (..., 3, 3) -> (..., 6)."""
+    return np.concatenate([rotation[..., :, 0], rotation[..., :, 1]], axis=-1)
+
+
+def from_6d(x6: np.ndarray) -> np.ndarray:
+    """Gram-Schmidt of the two 3-vectors in x6: (..., 6) -> (..., 3, 3).
+
+    A degenerate input (zero or parallel vectors) falls back to the identity's columns, so a policy
+    output can never produce NaN.
+    """
+    a1, a2 = x6[..., :3], x6[..., 3:6]
+    n1 = np.linalg.norm(a1, axis=-1, keepdims=True)
+    b1 = np.where(n1 > _EPS, a1 / np.maximum(n1, _EPS), np.array([1.0, 0.0, 0.0]))
+    a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
+    n2 = np.linalg.norm(a2, axis=-1, keepdims=True)
+    fallback = np.cross(b1, np.array([0.0, 0.0, 1.0]))
+    fallback = np.where(np.linalg.norm(fallback, axis=-1, keepdims=True) > 1e-6, fallback, np.cross(b1, np.array([0.0, 1.0, 0.0])))
+    fallback /= np.linalg.norm(fallback, axis=-1, keepdims=True)
+    b2 = np.where(n2 > _EPS, a2 / np.maximum(n2, _EPS), fallback)
+    b3 = np.cross(b1, b2)
+    return np.stack([b1, b2, b3], axis=-1)
+
+
+def log_map(rotation: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle) of R: (..., 3, 3) -> (..., 3)."""
+    trace = np.trace(rotation, axis1=-2, axis2=-1)
+    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    skew = np.stack(
+        [
+            rotation[..., 2, 1] - rotation[..., 1, 2],
+            rotation[..., 0, 2] - rotation[..., 2, 0],
+            rotation[..., 1, 0] - rotation[..., 0, 1],
+        ],
+        axis=-1,
+    )
+    sin = np.sin(angle)
+    small = angle < 1e-6
+    near_pi = np.pi - angle < 1e-4
+    scale = np.where(small, 0.5, angle / (2.0 * np.where(small | near_pi, 1.0, sin)))[..., None]
+    result = scale * skew
+    if np.any(near_pi):
+        # Near pi the skew part vanishes; the axis comes from the symmetric part of R.
+        sym = (rotation[near_pi] + np.swapaxes(rotation[near_pi], -1, -2)) / 2.0 - np.eye(3) * cos[near_pi][..., None, None]
+        column = np.argmax(np.linalg.norm(sym, axis=-2), axis=-1)
+        axis = np.take_along_axis(sym, column[..., None, None].repeat(3, axis=-2), axis=-1)[..., 0]
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        # Pick the axis sign that agrees with the (small) skew part.
+        sign = np.where(np.sum(axis * skew[near_pi], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+        result[near_pi] = sign * axis * angle[near_pi][..., None]
+    return result
+
+
+def euler_xyz(rotation: np.ndarray) -> np.ndarray:
+    """Intrinsic XYZ Euler angles (roll, pitch, yaw) with R = Rx Ry Rz: (..., 3, 3) -> (..., 3)."""
+    pitch = np.arcsin(np.clip(rotation[..., 0, 2], -1.0, 1.0))
+    roll = np.arctan2(-rotation[..., 1, 2], rotation[..., 2, 2])
+    yaw = np.arctan2(-rotation[..., 0, 1], rotation[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
+    """E(roll, pitch) with omega_world = E @ euler_rates for intrinsic XYZ angles: (..., 3) -> (..., 3, 3)."""
+    roll, pitch = euler[..., 0], euler[..., 1]
+    zeros, ones = np.zeros_like(roll), np.ones_like(roll)
+    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
+    rows = [
+        np.stack([ones, zeros, sp], axis=-1),
+        np.stack([zeros, cr, -sr * cp], axis=-1),
+        np.stack([zeros, sr, cr * cp], axis=-1),
+    ]
+    return np.stack(rows, axis=-2)
+
+
+def rotation_xyz(euler: np.ndarray) -> np.ndarray:
+    """R = Rx(roll) Ry(pitch) Rz(yaw): (..., 3) -> (..., 3, 3)."""
+    def axis_rotation(angle, i, j):
+        c, s = np.cos(angle), np.sin(angle)
+        r = np.broadcast_to(np.eye(3), angle.shape + (3, 3)).copy()
+        r[..., i, i], r[..., j, j], r[..., i, j], r[..., j, i] = c, c, -s, s
+        return r
+
+    return axis_rotation(euler[..., 0], 1, 2) @ axis_rotation(euler[..., 1], 2, 0) @ axis_rotation(euler[..., 2], 0, 1)

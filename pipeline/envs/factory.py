@@ -1,0 +1,67 @@
+"""Build action spaces, tasks and environments from a validated `Config`."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pipeline.config import Config
+from pipeline.control.action_spaces import (BASE_SPACES, INTEGRATORS, ActionSpace, CartesianPosition, CartesianVelocity,
+                                            JointTorque, JointVelocity)
+from pipeline.control.jic import JointImpedance
+from pipeline.envs.sim import SimBackend
+from pipeline.envs.tasks import Push, Reach, RewardScales, Task
+from pipeline.envs.vec_env import ObjectRandomization, PandaVecEnv
+from pipeline.robot.kinematics import PandaKinematics
+from pipeline.robot.model import JointDynamics, load_scene
+
+
+def make_action_space(cfg: Config) -> ActionSpace:
+    a, c = cfg.action_space, cfg.controller
+    base_cls = BASE_SPACES[a.base]
+    if base_cls is JointTorque:
+        base = JointTorque(a.torque_fraction)
+    elif base_cls is JointVelocity:
+        base = JointVelocity(a.velocity_fraction)
+    elif base_cls is CartesianVelocity:
+        base = CartesianVelocity(a.velocity_fraction, c.nullspace_gain, c.ik_damping)
+    elif base_cls is CartesianPosition:
+        base = CartesianPosition(a.position_min, a.position_max, a.pose_gain, a.velocity_fraction, c.nullspace_gain, c.ik_damping)
+    else:
+        base = base_cls()
+    return ActionSpace(base, INTEGRATORS[a.integrator], a.c, 1.0 / cfg.sim.policy_hz)
+
+
+def make_task(cfg: Config) -> Task:
+    t = cfg.task
+    scales = RewardScales(**{k: float(v) for k, v in vars(t.rewards).items()})
+    common = dict(rewards_=scales, success_epsilon=t.success_epsilon, goal_low=t.goal_low, goal_high=t.goal_high, init_noise=t.init_noise)
+    if t.name == "reach":
+        return Reach(**common)
+    return Push(**common, object_low=t.object_low, object_high=t.object_high, object_half_size=t.object_half_size,
+                min_goal_distance=t.min_goal_distance)
+
+
+def make_impedance(cfg: Config, action_space: ActionSpace) -> JointImpedance:
+    if action_space.mode == "torque":  # JT: no joint feedback loop, only the torque (and gravity)
+        return JointImpedance(np.zeros(7), np.zeros(7))
+    return JointImpedance(np.asarray(cfg.controller.stiffness), np.asarray(cfg.controller.damping))
+
+
+def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomization | None:
+    if cfg.task.name != "push" or not cfg.dr.enabled:
+        return None
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object")
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    return ObjectRandomization(tuple(cfg.dr.friction), tuple(cfg.dr.mass), geom, body)
+
+
+def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False) -> PandaVecEnv:
+    """The training simulation for cfg's task and action space, N worlds."""
+    s = cfg.sim
+    model = load_scene(cfg.task.name, 1.0 / s.physics_hz, JointDynamics(s.armature, s.joint_damping))
+    action_space = make_action_space(cfg)
+    randomization = _object_randomization(cfg, model)
+    backend = SimBackend(model, n_worlds, make_impedance(cfg, action_space), round(s.physics_hz / s.policy_hz),
+                         n_threads=s.n_threads, max_joint_speed=s.max_joint_speed, per_world_models=randomization is not None)
+    return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(model), cfg.task.episode_steps, seed,
+                       randomization=randomization, track_constraints=track_constraints)

@@ -1,0 +1,49 @@
+"""The reward terms of the paper's appendix, one pure function each, batched over worlds.
+
+Every scale (lambda) and threshold comes from conf/task/*.yaml. The distance term takes a length
+scale sigma: lambda_r / (1 + (d / sigma)^2). sigma = 1 m is the paper's literal formula, which is
+nearly flat over the workspace (0.92 at 30 cm); sigma = 0.1 m keeps the shape and makes it learnable.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distance between rows: (N, 3), (N, 3) -> (N,)."""
+    return np.linalg.norm(a - b, axis=-1)
+
+
+def distance_reward(d: np.ndarray, scale: float, length_scale: float) -> np.ndarray:
+    """r_dist = lambda_r / (1 + (d / sigma)^2)."""
+    return scale / (1.0 + (d / length_scale) ** 2)
+
+
+def exact_reward(d: np.ndarray, dq: np.ndarray, epsilon: float, scale: float) -> np.ndarray:
+    """r_exact = 1(d < eps) (lambda_eps + 1 / (1 + 100 |dq|^2)): a bonus for being there, and still."""
+    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * np.sum(dq**2, axis=-1)))
+
+
+def velocity_penalty(dq: np.ndarray, scale: float) -> np.ndarray:
+    """r_vel = lambda_q |dq|^2."""
+    return scale * np.sum(dq**2, axis=-1)
+
+
+def neutral_penalty(q: np.ndarray, q_default: np.ndarray, scale: float) -> np.ndarray:
+    """r_neutral = lambda_n |q_def - q|."""
+    return scale * np.linalg.norm(q_default - q, axis=-1)
+
+
+def limit_penalty(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, scale: float) -> np.ndarray:
+    """r_limit = lambda_l sum over joints and both limits of exp(-30 (q - q_lim)^2)."""
+    return scale * np.sum(np.exp(-30.0 * (q - q_min) ** 2) + np.exp(-30.0 * (q - q_max) ** 2), axis=-1)
+
+
+def smoothness_penalty(a: np.ndarray, a_previous: np.ndarray, scale: float) -> np.ndarray:
+    """r_smooth = lambda_s |a_t - a_{t-1}|."""
+    return scale * np.linalg.norm(a - a_previous, axis=-1)
+
+
+def collision_penalty(z_ee: np.ndarray, height: float, scale: float) -> np.ndarray:
+    """r_col = lambda_c 1(z_ee < height): the end effector too close to the table."""
+    return scale * (z_ee < height)

@@ -1,0 +1,156 @@
+"""Reach and push: observations, rewards, success, and how episodes start.
+
+A task sees the world through `WorldState` (batched arrays) and never touches the simulator, so the
+same task runs on the training simulation, the twin and recorded logs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.envs import rewards
+from pipeline.robot.limits import JOINT, Q_DEFAULT
+
+
+@dataclass
+class WorldState:
+    q: np.ndarray  # (N, 7)
+    dq: np.ndarray  # (N, 7)
+    ee: np.ndarray  # (N, 3) end-effector position
+    goal: np.ndarray  # (N, 3)
+    obj: np.ndarray | None = None  # (N, 3) object position (push)
+    obj_quat: np.ndarray | None = None  # (N, 4) object orientation, w x y z (push)
+
+
+@dataclass
+class EpisodeStart:
+    q: np.ndarray  # (n, 7)
+    goal: np.ndarray  # (n, 3)
+    obj: np.ndarray | None = None  # (n, 3)
+
+
+@dataclass(frozen=True)
+class RewardScales:
+    distance: float
+    length_scale: float
+    exact: float
+    exact_epsilon: float
+    velocity: float
+    smoothness: float
+    neutral: float
+    limit: float
+    push: float = 0.0
+    collision: float = 0.0
+    collision_height: float = 0.02
+
+
+class Task:
+    name: str
+    obs_dim: int
+    has_object: bool = False
+
+    def __init__(self, rewards_: RewardScales, success_epsilon: float, goal_low, goal_high, init_noise: float):
+        self.scales = rewards_
+        self.success_epsilon = success_epsilon
+        self.goal_low, self.goal_high = np.asarray(goal_low, float), np.asarray(goal_high, float)
+        self.init_noise = init_noise
+
+    def sample_start(self, rng: np.random.Generator, n: int, goal: np.ndarray | None = None) -> EpisodeStart:
+        raise NotImplementedError
+
+    def _initial_q(self, rng, n):
+        return np.clip(Q_DEFAULT + rng.uniform(-self.init_noise, self.init_noise, (n, 7)), JOINT.q_min, JOINT.q_max)
+
+    def observe(self, s: WorldState) -> np.ndarray:
+        raise NotImplementedError
+
+    def task_distance(self, s: WorldState) -> np.ndarray:
+        """The distance that success and ACC are judged on, in metres."""
+        raise NotImplementedError
+
+    def reward(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def success(self, s: WorldState) -> np.ndarray:
+        return self.task_distance(s) < self.success_epsilon
+
+    def _penalties(self, s: WorldState, a, a_previous) -> np.ndarray:
+        k = self.scales
+        return (
+            rewards.velocity_penalty(s.dq, k.velocity)
+            + rewards.smoothness_penalty(a, a_previous, k.smoothness)
+            + rewards.neutral_penalty(s.q, Q_DEFAULT, k.neutral)
+            + rewards.limit_penalty(s.q, JOINT.q_min, JOINT.q_max, k.limit)
+        )
+
+
+class Reach(Task):
+    """Move the end effector to a goal sampled in a workspace box."""
+
+    name, obs_dim = "reach", 23  # q, dq, ee, goal, goal - ee
+
+    def sample_start(self, rng, n, goal=None):
+        goal = rng.uniform(self.goal_low, self.goal_high, (n, 3)) if goal is None else np.asarray(goal, float)
+        return EpisodeStart(self._initial_q(rng, n), goal)
+
+    def observe(self, s):
+        return np.concatenate([s.q, s.dq, s.ee, s.goal, s.goal - s.ee], axis=-1)
+
+    def task_distance(self, s):
+        return rewards.distance(s.ee, s.goal)
+
+    def reward(self, s, a, a_previous):
+        k = self.scales
+        d = self.task_distance(s)
+        gain = rewards.distance_reward(d, k.distance, k.length_scale) + rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact)
+        return gain - self._penalties(s, a, a_previous)
+
+
+class Push(Task):
+    """Push a box on the table to a goal sampled on the table."""
+
+    name, obs_dim, has_object = "push", 33, True  # q, dq, ee, obj, obj quat, goal, obj - ee, goal - obj
+
+    def __init__(self, rewards_, success_epsilon, goal_low, goal_high, init_noise, object_low, object_high,
+                 object_half_size: float, min_goal_distance: float):
+        super().__init__(rewards_, success_epsilon, goal_low, goal_high, init_noise)
+        self.object_low, self.object_high = np.asarray(object_low, float), np.asarray(object_high, float)
+        self.object_half_size, self.min_goal_distance = object_half_size, min_goal_distance
+
+    def sample_object(self, rng, n) -> np.ndarray:
+        xy = rng.uniform(self.object_low, self.object_high, (n, 2))
+        return np.concatenate([xy, np.full((n, 1), self.object_half_size)], axis=1)
+
+    def sample_goal(self, rng, obj: np.ndarray) -> np.ndarray:
+        """Goals on the table at least min_goal_distance from the object (rejection sampling)."""
+        goal = np.empty_like(obj)
+        pending = np.ones(len(obj), bool)
+        for _ in range(100):
+            if not pending.any():
+                break
+            xy = rng.uniform(self.goal_low[:2], self.goal_high[:2], (int(pending.sum()), 2))
+            goal[pending, :2], goal[pending, 2] = xy, self.object_half_size
+            pending &= np.linalg.norm(goal[:, :2] - obj[:, :2], axis=1) < self.min_goal_distance
+        return goal
+
+    def sample_start(self, rng, n, goal=None, obj=None):
+        obj = self.sample_object(rng, n) if obj is None else np.asarray(obj, float)
+        goal = self.sample_goal(rng, obj) if goal is None else np.asarray(goal, float)
+        return EpisodeStart(self._initial_q(rng, n), goal, obj)
+
+    def observe(self, s):
+        return np.concatenate([s.q, s.dq, s.ee, s.obj, s.obj_quat, s.goal, s.obj - s.ee, s.goal - s.obj], axis=-1)
+
+    def task_distance(self, s):
+        return rewards.distance(s.obj, s.goal)
+
+    def reward(self, s, a, a_previous):
+        k = self.scales
+        reach = rewards.distance(s.ee, s.obj)
+        gain = (
+            rewards.distance_reward(reach, k.distance, k.length_scale)
+            + rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact)
+            + rewards.distance_reward(self.task_distance(s), k.push, k.length_scale)
+        )
+        return gain - self._penalties(s, a, a_previous) - rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)

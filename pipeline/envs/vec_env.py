@@ -1,0 +1,145 @@
+"""N worlds of one (task, action space, backend), stepped together in numpy.
+
+This is the environment every stage uses: training wraps it for TorchRL (envs/torchrl_env.py),
+evaluation and replay call it directly. The backend is the only part that differs between the
+training simulation and the real robot (twin, hardware).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline import metrics
+from pipeline.control.action_spaces import ActionSpace, Feedback
+from pipeline.envs.tasks import EpisodeStart, Task, WorldState
+from pipeline.robot.kinematics import PandaKinematics
+from pipeline.robot.limits import N_JOINTS
+
+IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@dataclass
+class StepResult:
+    obs: np.ndarray  # (N, obs_dim), finite
+    reward: np.ndarray  # (N,)
+    done: np.ndarray  # (N,) the episode ended (time limit or instability)
+    success: np.ndarray  # (N,) task distance below the success threshold now
+    unstable: np.ndarray  # (N,) the physics blew up during this step; the world was reset
+    record: dict = field(default_factory=dict)  # per-step trajectory fields (see `PandaVecEnv.step`)
+
+
+class ObjectRandomization:
+    """Per-episode friction and mass of the pushed box, uniform in the given ranges (conf/dr/)."""
+
+    def __init__(self, friction: tuple[float, float], mass: tuple[float, float], geom: int, body: int):
+        self.friction, self.mass, self.geom, self.body = friction, mass, geom, body
+        self._nominal = None
+
+    def apply(self, models, worlds: np.ndarray, rng: np.random.Generator) -> None:
+        if self._nominal is None:
+            self._nominal = (float(models[0].body_mass[self.body]), models[0].body_inertia[self.body].copy())
+        mass0, inertia0 = self._nominal
+        for i in worlds:
+            mass = rng.uniform(*self.mass)
+            models[i].geom_friction[self.geom, 0] = rng.uniform(*self.friction)
+            models[i].body_mass[self.body] = mass
+            models[i].body_inertia[self.body] = inertia0 * (mass / mass0)
+
+
+class PandaVecEnv:
+    def __init__(self, task: Task, action_space: ActionSpace, backend, kinematics: PandaKinematics,
+                 episode_steps: int, seed: int, randomization: ObjectRandomization | None = None,
+                 track_constraints: bool = False):
+        self.task, self.action_space, self.backend, self.kinematics = task, action_space, backend, kinematics
+        self.n_worlds, self.episode_steps = backend.n_worlds, episode_steps
+        self.randomization, self.track_constraints = randomization, track_constraints
+        self.seed(seed)
+        n = self.n_worlds
+        self.goal = np.zeros((n, 3))
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.previous_action = np.zeros((n, action_space.dim))
+        self.obs = np.zeros((n, task.obs_dim))
+        self._history = None
+        self._fresh = np.ones(n, bool)
+
+    def seed(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    # What the robot and the world look like now -----------------------------------------------
+    def _feedback(self) -> Feedback:
+        q, dq = self.backend.measured()
+        return Feedback(q, dq, self.backend.controller_tau.copy(), self.kinematics(q))
+
+    def _world(self, fb: Feedback) -> WorldState:
+        obj = obj_quat = None
+        if self.task.has_object:
+            obj, obj_quat = self.backend.object_pose()
+        return WorldState(fb.q, fb.dq, fb.ee.position, self.goal, obj, obj_quat)
+
+    # Episodes ------------------------------------------------------------------------------------
+    def reset(self, mask: np.ndarray | None = None, start: EpisodeStart | None = None) -> np.ndarray:
+        """Start new episodes in the masked worlds (all by default); `start` fixes their initial
+        configuration, goal and object (rows for the masked worlds), else the task samples them."""
+        mask = np.ones(self.n_worlds, bool) if mask is None else np.asarray(mask, bool)
+        worlds = np.flatnonzero(mask)
+        if len(worlds) == 0:
+            return self.obs
+        start = start or self.task.sample_start(self.rng, len(worlds))
+        qpos = start.q
+        if self.task.has_object:
+            qpos = np.concatenate([start.q, start.obj, np.tile(IDENTITY_QUAT, (len(worlds), 1))], axis=1)
+            if self.randomization is not None:
+                self.randomization.apply(self.backend.models, worlds, self.rng)
+        self.backend.reset(mask, qpos)
+        self.goal[mask] = start.goal
+        self.steps[mask] = 0
+        self.previous_action[mask] = 0.0
+        self._fresh |= mask
+        self.fb = self._feedback()
+        self.action_space.reset(self.fb, mask)
+        self.obs = self.task.observe(self._world(self.fb))
+        return self.obs
+
+    def step(self, action: np.ndarray) -> StepResult:
+        action = np.asarray(action, dtype=np.float64)
+        fb = self.fb
+        command, target = self.action_space(action, fb)
+        ticks, unstable = self.backend.step(command)
+        next_fb = self._feedback()
+        world = self._world(next_fb)
+        reward = self.task.reward(world, action, self.previous_action)
+        success = self.task.success(world)
+        obs = self.task.observe(world)
+        record = {}
+        if self.track_constraints:
+            flags, self._history = metrics.constraint_violations(ticks.q, ticks.dq, ticks.tau, ticks.dt,
+                                                                 history=self._history, fresh=self._fresh)
+            record = {
+                "a": action, "target": target, "feedback": self.action_space.feedback(fb),
+                "next_feedback": self.action_space.feedback(next_fb), "q": next_fb.q, "dq": next_fb.dq,
+                "tau": ticks.tau[:, -1], "ee": world.ee, "goal": self.goal.copy(), "obj": world.obj,
+                "reward": reward, "success": success, "viol": flags,
+            }
+        self._fresh[:] = False
+        self.steps += 1
+        self.previous_action = action.copy()
+        done = self.steps >= self.episode_steps
+        # A world that blew up ends its episode with the last finite observation and no reward, and is
+        # reset at once so that no NaN ever reaches the policy or the learner.
+        unstable |= ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(reward)
+        if unstable.any():
+            obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
+            done |= unstable
+            kept_obs = obs.copy()
+            self.fb = next_fb
+            self.reset(unstable)
+            obs = kept_obs
+            next_fb = self.fb
+        record["unstable"] = unstable
+        self.fb = next_fb
+        self.obs = obs
+        return StepResult(obs, reward, done, success, unstable, record)
+
+    def close(self) -> None:
+        self.backend.close()

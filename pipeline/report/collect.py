@@ -1,0 +1,293 @@
+"""Read run folders into tidy tables: one row per run, and the learning curves.
+
+A run folder is `<root>/<task>/<action_space>/seed<k>/` with `metrics.json`, `train.csv` and
+`config.yaml` (DESIGN.md §5). Reading never stops at one bad run: each problem becomes a warning
+and a line in `Collection.problems`, and the run keeps whatever could be read.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+import yaml
+
+METRIC_KEYS = (
+    "sr_sim", "sr_real", "acc_sim_cm", "acc_real_cm", "ecv_sim", "ecv_real",
+    "nte_sim", "nte_real", "ote_rad", "ote_m", "er_final",
+)
+BREAKDOWN_KEYS = ("ecv_breakdown_sim", "ecv_breakdown_real")
+CURVE_COLUMNS = ("iteration", "frames", "er_mean", "er_std", "success", "seconds")
+REQUIRED_CURVE_COLUMNS = ("frames", "er_mean")
+
+TASKS = ("reach", "push")
+#: The paper's row order: the JP family, the JV family, JT, the CP family, the CV family.
+SPACE_ORDER = (
+    "jp", "oi_delta_jp", "mi_delta_jp",
+    "jv", "oi_delta_jv", "mi_delta_jv",
+    "jt",
+    "cp", "oi_delta_cp", "mi_delta_cp",
+    "cv", "oi_delta_cv", "mi_delta_cv",
+)
+#: Base space -> (domain, order of the controlled variable).
+BASES = {
+    "jt": ("joint", "torque"),
+    "jp": ("joint", "position"),
+    "jv": ("joint", "velocity"),
+    "cp": ("cartesian", "position"),
+    "cv": ("cartesian", "velocity"),
+}
+VARIANTS = {"oi_delta": "oi", "mi_delta": "mi"}
+#: Protocol: per (task, action space), this many of the trained seeds go to real evaluation.
+N_EVALUATED = 3
+
+_SEED_DIR = re.compile(r"^seed(\d+)$")
+
+
+class IncompleteRunWarning(UserWarning):
+    """A run folder (or one of its files) could not be read completely."""
+
+
+@dataclass(frozen=True)
+class Collection:
+    """What the run folders held: `runs` (one row per run), `curves` (one row per PPO iteration)."""
+
+    runs: pd.DataFrame
+    curves: pd.DataFrame
+    problems: list[str] = field(default_factory=list)
+
+
+def describe_space(name: str) -> dict:
+    """Family (base space), variant (base/oi/mi), domain and order of an action space name."""
+    variant, family = "base", name
+    for prefix, short in VARIANTS.items():
+        if name.startswith(prefix + "_"):
+            variant, family = short, name[len(prefix) + 1:]
+    # A space added later (a 14th) gets no domain/order, so it never lands in a group by accident.
+    domain, order = BASES.get(family, (None, None))
+    return {"family": family, "variant": variant, "domain": domain, "order": order}
+
+
+def space_label(name: str) -> str:
+    """The paper's label: `oi_delta_jp` -> `OIΔJP`."""
+    info = describe_space(name)
+    prefix = {"base": "", "oi": "OIΔ", "mi": "MIΔ"}[info["variant"]]
+    return prefix + info["family"].upper()
+
+
+def space_sort_key(name: str) -> tuple:
+    """Sort action spaces in the paper's row order, unknown ones last by name."""
+    return (SPACE_ORDER.index(name), "") if name in SPACE_ORDER else (len(SPACE_ORDER), name)
+
+
+def task_sort_key(name: str) -> tuple:
+    return (TASKS.index(name), "") if name in TASKS else (len(TASKS), name)
+
+
+def find_run_dirs(root: Path) -> list[Path]:
+    """All `<root>/<task>/<action_space>/seed<k>` folders, in a stable order."""
+    return sorted(p for p in root.glob("*/*/seed*") if p.is_dir() and _SEED_DIR.match(p.name))
+
+
+def _number(value) -> float:
+    """A metric value as float; null, missing and non-numbers become NaN."""
+    if isinstance(value, bool) or value is None:
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def read_metrics(path: Path) -> tuple[dict, list[str]]:
+    """metrics.json as flat columns: the metric keys, then `ecv_sim_<constraint>` etc."""
+    problems: list[str] = []
+    if not path.is_file():
+        return {}, [f"{path}: missing"]
+    try:
+        raw = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        return {}, [f"{path}: unreadable ({error})"]
+    if not isinstance(raw, dict):
+        return {}, [f"{path}: not a JSON object"]
+    row = {key: _number(raw.get(key)) for key in METRIC_KEYS}
+    bad = [k for k in METRIC_KEYS if raw.get(k) is not None and math.isnan(row[k])]
+    if bad:
+        problems.append(f"{path}: non-numeric {', '.join(bad)}")
+    for key in BREAKDOWN_KEYS:
+        breakdown = raw.get(key)
+        if isinstance(breakdown, dict):
+            domain = key.rsplit("_", 1)[1]
+            row.update({f"ecv_{domain}_{c}": _number(v) for c, v in breakdown.items()})
+    return row, problems
+
+
+def read_config(path: Path) -> tuple[dict, list[str]]:
+    """The few config keys the report needs: task, action space, seed, velocity fraction."""
+    if not path.is_file():
+        return {}, [f"{path}: missing"]
+    try:
+        config = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as error:
+        return {}, [f"{path}: unreadable ({error})"]
+    if not isinstance(config, dict):
+        return {}, [f"{path}: not a mapping"]
+    task = config.get("task") or {}
+    space = config.get("action_space") or {}
+    task = task if isinstance(task, dict) else {}
+    space = space if isinstance(space, dict) else {}
+    return {
+        "task": task.get("name"),
+        "action_space": space.get("name"),
+        "seed": config.get("seed"),
+        "velocity_fraction": _number(space.get("velocity_fraction")),
+    }, []
+
+
+def read_curve(path: Path) -> tuple[pd.DataFrame | None, list[str]]:
+    """train.csv sorted by frames, or None when it is missing or lacks frames/er_mean."""
+    if not path.is_file():
+        return None, [f"{path}: missing"]
+    try:
+        curve = pd.read_csv(path)
+    except (OSError, ValueError) as error:
+        return None, [f"{path}: unreadable ({error})"]
+    lacking = [c for c in REQUIRED_CURVE_COLUMNS if c not in curve.columns]
+    if lacking:
+        return None, [f"{path}: lacks column(s) {', '.join(lacking)}"]
+    curve = curve[[c for c in CURVE_COLUMNS if c in curve.columns]]
+    curve = curve.apply(pd.to_numeric, errors="coerce").dropna(subset=list(REQUIRED_CURVE_COLUMNS))
+    if curve.empty:
+        return None, [f"{path}: no numeric rows"]
+    return curve.sort_values("frames").reset_index(drop=True), []
+
+
+def summarise_curve(curve: pd.DataFrame | None, fraction: float = 0.9) -> dict:
+    """Per-run training summaries: mean ER over training (normalised area), max ER, budget, speed.
+
+    `frames_to_converge` is the first frame at which ER climbed `fraction` of the way from its
+    first value to its maximum: a scale-free "how fast", comparable across action spaces.
+    """
+    if curve is None or curve.empty:
+        return {k: math.nan for k in ("er_auc", "er_max", "frames_total", "frames_to_converge")}
+    frames = curve["frames"].to_numpy(float)
+    er = curve["er_mean"].to_numpy(float)
+    span = frames[-1] - frames[0]
+    # The trapezoid over frames weighs iterations by the data they used, not by their count.
+    auc = float(np.trapezoid(er, frames) / span) if span > 0 else float(er.mean())
+    threshold = er[0] + fraction * (er.max() - er[0])
+    return {
+        "er_auc": auc,
+        "er_max": float(er.max()),
+        "frames_total": float(frames[-1]),
+        "frames_to_converge": float(frames[np.argmax(er >= threshold)]),
+    }
+
+
+def read_run(run_dir: Path) -> tuple[dict | None, pd.DataFrame | None, list[str]]:
+    """One run: its table row (None when metrics.json is unusable), its curve, its problems."""
+    seed_match = _SEED_DIR.match(run_dir.name)
+    identity = {
+        "task": run_dir.parent.parent.name,
+        "action_space": run_dir.parent.name,
+        "seed": int(seed_match.group(1)) if seed_match else None,
+    }
+    metrics, problems = read_metrics(run_dir / "metrics.json")
+    config, config_problems = read_config(run_dir / "config.yaml")
+    curve, curve_problems = read_curve(run_dir / "train.csv")
+    problems += config_problems + curve_problems
+    # The folder layout is the interface others write to, so it wins over a disagreeing config.
+    for key, value in identity.items():
+        if config.get(key) is not None and str(config[key]) != str(value):
+            problems.append(f"{run_dir}: config says {key}={config[key]!r}, folder says {value!r}")
+    if curve is not None:
+        curve = curve.assign(**identity)
+    if not metrics:
+        return None, curve, problems
+    row = {
+        **identity,
+        **describe_space(identity["action_space"]),
+        "velocity_fraction": config.get("velocity_fraction", math.nan),
+        "path": str(run_dir),
+        **metrics,
+        **summarise_curve(curve),
+    }
+    return row, curve, problems
+
+
+def select_evaluated(runs: pd.DataFrame, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_space")) -> pd.Series:
+    """Protocol: within each group, the k runs with the best `er_final` are the evaluated policies.
+
+    Selection is by `er_final` alone (ties broken by the lower seed), not by which runs happen to
+    have real-robot numbers, so the table's sim and real columns cover the same policies.
+    """
+    if runs.empty:
+        return pd.Series(dtype=bool, index=runs.index)
+    ranked = runs.assign(_neg_er=-runs["er_final"]).sort_values(["_neg_er", "seed"], na_position="last")
+    rankable = ranked["er_final"].notna()
+    position = ranked[rankable].groupby(list(by), dropna=False, sort=False).cumcount()
+    chosen = position.index[position < k]
+    return runs.index.isin(chosen)
+
+
+def _as_roots(roots) -> list[Path]:
+    if isinstance(roots, (str, Path)):
+        return [Path(roots)]
+    return [Path(r) for r in roots]
+
+
+def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_space")) -> Collection:
+    """Read every run folder under `roots`; mark the evaluated policies (`evaluated` column)."""
+    rows, curves, problems = [], [], []
+    seen: dict[tuple, str] = {}
+    for root in _as_roots(roots):
+        if not root.is_dir():
+            problems.append(f"{root}: runs root does not exist")
+            continue
+        for run_dir in find_run_dirs(root):
+            row, curve, run_problems = read_run(run_dir)
+            problems += run_problems
+            key = (run_dir.parent.parent.name, run_dir.parent.name, run_dir.name)
+            if key in seen:
+                problems.append(f"{run_dir}: duplicate of {seen[key]}, skipped")
+                continue
+            seen[key] = str(run_dir)
+            if row is None:
+                problems.append(f"{run_dir}: skipped (no usable metrics.json)")
+            else:
+                rows.append(row)
+            if curve is not None:
+                curves.append(curve)
+    for problem in problems:
+        warnings.warn(problem, IncompleteRunWarning, stacklevel=2)
+    runs = pd.DataFrame(rows, columns=_run_columns(rows))
+    runs = sort_runs(runs)
+    runs["evaluated"] = select_evaluated(runs, k=k, by=by)
+    curve_table = pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(
+        columns=["task", "action_space", "seed", *CURVE_COLUMNS])
+    return Collection(runs=runs, curves=curve_table, problems=problems)
+
+
+def _run_columns(rows: list[dict]) -> list[str]:
+    """Fixed columns first (so an empty table still has them), then any breakdown columns."""
+    fixed = ["task", "action_space", "seed", "family", "variant", "domain", "order",
+             "velocity_fraction", "path", *METRIC_KEYS,
+             "er_auc", "er_max", "frames_total", "frames_to_converge"]
+    extra = sorted({k for row in rows for k in row} - set(fixed))
+    return fixed + extra
+
+
+def sort_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Rows in the paper's order: task, then action space, then seed."""
+    order = sorted(
+        range(len(runs)),
+        key=lambda i: (task_sort_key(runs["task"].iat[i]), space_sort_key(runs["action_space"].iat[i]),
+                       runs["seed"].iat[i]),
+    )
+    return runs.iloc[order].reset_index(drop=True)
