@@ -8,6 +8,7 @@ defaults:
   - dr: box
   - real: twin
   - tracking: mlflow
+  - override hydra/launcher: joblib
   - _self_
 
 seed: 0
@@ -16,6 +17,7 @@ stages: [train, eval_sim, eval_real, replay, metrics]
 train:
   frames: 1_500_000       # the training budget, environment steps summed over worlds
   checkpoint_every: 10    # PPO iterations between checkpoints (a killed run resumes from the last)
+  eval_every: 5           # PPO iterations between evaluations on the reach goal grid (train.csv: sr_grid)
   torch_threads: 2
   progress: auto          # auto: a bar on a terminal, log lines otherwise; bar | log | none
 
@@ -31,6 +33,11 @@ paths:
   run_dir: ${paths.root}/runs/${task.name}/${action_space.name}/seed${seed}
 
 hydra:
+  callbacks:
+    mlflow_sweep:
+      _target_: pipeline.callbacks.MlflowSweepCallback
+  launcher:
+    n_jobs: 2             # parallel jobs of a multirun (each uses sim.n_threads + train.torch_threads threads)
   run:
     dir: ${paths.run_dir}/hydra
   sweep:

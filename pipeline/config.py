@@ -130,6 +130,7 @@ class DRConfig:
 class TrainConfig:
     frames: int = MISSING
     checkpoint_every: int = MISSING  # PPO iterations between checkpoints
+    eval_every: int = MISSING  # PPO iterations between evaluations on the reach goal grid (sr_grid)
     torch_threads: int = MISSING
     progress: str = MISSING  # auto | bar | log | none
 
@@ -225,6 +226,9 @@ def _check(cfg: Config) -> None:
     _require(cfg.train.progress in ("auto", "bar", "log", "none"), f"train.progress={cfg.train.progress!r} is unknown; valid: auto, bar, log, none")
     _require(cfg.eval.episodes >= 1 and cfg.eval.n_envs >= 1, f"eval.episodes={cfg.eval.episodes} and eval.n_envs={cfg.eval.n_envs} must be >= 1")
     _require(cfg.real.backend in REAL_BACKENDS, f"real.backend={cfg.real.backend!r} is unknown; valid: {', '.join(REAL_BACKENDS)}")
+    # conf/real/log.yaml marks log_path mandatory (???), but merging into the schema's default (None) drops that.
+    _require(cfg.real.backend != "log" or bool(cfg.real.log_path),
+             f"real.log_path={cfg.real.log_path!r} must name a trajectory Parquet file when real.backend='log'")
     bad = [stage for stage in cfg.stages if stage not in STAGES]
     _require(not bad, f"stages={list(cfg.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
 

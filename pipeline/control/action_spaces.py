@@ -90,6 +90,10 @@ class BaseSpace:
         low, high = self.limits()
         return np.clip(v_d, low, high)
 
+    def advance(self, reference: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """The delta spaces' step: v_d = clip(reference + delta), |delta| <= c * rate_bound * dt."""
+        return self.clip(reference + delta)
+
 
 class JointTorque(BaseSpace):
     """JT: tau = s(a) (+ g(q), added by the backend); no feedback loop outside the policy."""
@@ -199,6 +203,20 @@ class CartesianPosition(CartesianVelocity):
         position = np.clip(v_d[:, :3], self.position_min, self.position_max)
         return np.concatenate([position, rotations.to_6d(rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0)))], axis=-1)
 
+    def advance(self, reference, delta):
+        # Gram-Schmidt in clip() can move a 6D entry up to about twice as far as its delta. Limit the
+        # rotation step (geodesically, from the reference rotation) to the largest |delta| of the 6D
+        # entries: every entry then moves at most that far, and the orientation target turns at most at
+        # c * v_rot, as the step bound says.
+        v_d = self.clip(reference + delta)
+        r_ref = rotations.from_6d(reference[:, 3:])
+        step = rotations.log_map(rotations.from_6d(v_d[:, 3:]) @ np.swapaxes(r_ref, -1, -2))
+        angle = np.linalg.norm(step, axis=-1, keepdims=True)
+        bound = np.max(np.abs(delta[:, 3:]), axis=-1, keepdims=True)
+        step = step * np.minimum(1.0, bound / np.maximum(angle, 1e-12))
+        v_d[:, 3:] = rotations.to_6d(rotations.exp_map(step) @ r_ref)
+        return v_d
+
     def command(self, v_d, fb):
         rotation_d = rotations.from_6d(v_d[:, 3:])
         error = np.concatenate(
@@ -238,14 +256,14 @@ class OneStepIntegrator(Integrator):
     needs_feedback = True
 
     def target(self, a, v):
-        return self.base.clip(v + np.clip(a, -1.0, 1.0) * self.step_bound)
+        return self.base.advance(v, np.clip(a, -1.0, 1.0) * self.step_bound)
 
 
 class MultiStepIntegrator(Integrator):
     prefix = "mi_delta_"
 
     def target(self, a, v):
-        return self.base.clip(self.previous + np.clip(a, -1.0, 1.0) * self.step_bound)
+        return self.base.advance(self.previous, np.clip(a, -1.0, 1.0) * self.step_bound)
 
 
 class ActionSpace:
@@ -280,7 +298,8 @@ class ActionSpace:
         """Returns the command for the next policy step and the target v_d it realises."""
         v = self.base.feedback(fb) if self.integrator.needs_feedback else None
         v_d = self.integrator.target(a, v)
-        self.integrator.previous = v_d
+        # A copy: v_d goes to the caller (trajectory records), and a later masked reset writes into previous.
+        self.integrator.previous = v_d.copy()
         return self.base.command(v_d, fb), v_d
 
 

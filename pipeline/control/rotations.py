@@ -66,11 +66,32 @@ def log_map(rotation: np.ndarray) -> np.ndarray:
     return result
 
 
+def exp_map(rotvec: np.ndarray) -> np.ndarray:
+    """R = exp([rotvec]x) by Rodrigues' formula, the inverse of log_map: (..., 3) -> (..., 3, 3)."""
+    angle = np.linalg.norm(rotvec, axis=-1)[..., None, None]
+    axis = rotvec / np.maximum(angle[..., 0], _EPS)
+    zeros = np.zeros_like(axis[..., 0])
+    skew = np.stack(
+        [
+            np.stack([zeros, -axis[..., 2], axis[..., 1]], axis=-1),
+            np.stack([axis[..., 2], zeros, -axis[..., 0]], axis=-1),
+            np.stack([-axis[..., 1], axis[..., 0], zeros], axis=-1),
+        ],
+        axis=-2,
+    )
+    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * (skew @ skew)
+
+
 def euler_xyz(rotation: np.ndarray) -> np.ndarray:
     """Intrinsic XYZ Euler angles (roll, pitch, yaw) with R = Rx Ry Rz: (..., 3, 3) -> (..., 3)."""
-    pitch = np.arcsin(np.clip(rotation[..., 0, 2], -1.0, 1.0))
     roll = np.arctan2(-rotation[..., 1, 2], rotation[..., 2, 2])
-    yaw = np.arctan2(-rotation[..., 0, 1], rotation[..., 0, 0])
+    pitch = np.arctan2(rotation[..., 0, 2], np.hypot(rotation[..., 1, 2], rotation[..., 2, 2]))
+    # Yaw from Rx(roll)^T R = Ry(pitch) Rz(yaw), whose second row is (sin yaw, cos yaw, 0). Unlike
+    # atan2(-R01, R00) (0/0 at pitch = +-pi/2) this stays exact at and near gimbal lock, where it
+    # absorbs whatever roll the first line returned.
+    cos_roll, sin_roll = np.cos(roll), np.sin(roll)
+    yaw = np.arctan2(cos_roll * rotation[..., 1, 0] + sin_roll * rotation[..., 2, 0],
+                     cos_roll * rotation[..., 1, 1] + sin_roll * rotation[..., 2, 1])
     return np.stack([roll, pitch, yaw], axis=-1)
 
 

@@ -84,14 +84,18 @@ class JointRateLimiter:
     Franka at 1 kHz), and past that the velocity overshoots and the next clip breaks the acceleration
     limit too; and fed a state it could not have produced, it can sit more than dddq*dt below the last
     acceleration, so that clipping to it outputs a jerk above the limit. Here the bound is the exact
-    discrete one: the largest a (capped at ddq_max) from which braking at full
-    jerk, a, a - J dt, a - 2 J dt, ... down to 0, keeps the velocity within dq_max (mirrored below).
+    discrete one: the largest a (capped at ddq_max) from which braking at full jerk, a, a - J dt,
+    a - 2 J dt, ... down to 0, keeps the velocity within dq_max (mirrored below).
     With it, from any state the limiter produced (reset has zero velocity and acceleration), (i) the
     previous acceleration minus J dt is always admissible, so clipping to the bound never exceeds the
     jerk limit, and velocity and acceleration stay within theirs, for any dt and limits; (ii) a signal
     that respects all three limits and that can still brake in time (any signal that stays within the
     limits for good) never meets a clip and passes unchanged. "Within limits" is up to floating-point
     roundoff of the finite differences (a few ulp of q / dt^k).
+
+    Caution (libfranka's behaviour, kept): the commanded velocity (q_d - q)/dt does not anticipate the
+    stop at q_d, so a held target the limits cannot reach in one step (even 0.3 mrad through the 5 Hz
+    filter) starts an oscillation about it that grows to ~0.15 rad at near dq_max.
     """
 
     def __init__(self, dt: float, margin: float = 1.0, dq_max=None, ddq_max=None, dddq_max=None):

@@ -94,8 +94,26 @@ class SimBackend:
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
         return Ticks(q.copy(), dq.copy(), tau.copy(), q_d, self.dt), unstable
 
+    def state_dict(self) -> dict:
+        state = {"state": self.state.copy(), "q_d": self.targets.q_d.copy(), "applied_tau": self.applied_tau.copy(),
+                 "controller_tau": self.controller_tau.copy()}
+        if self.models[0] is not self.models[-1] or self.n_worlds == 1:
+            state["body_mass"] = np.array([m.body_mass.copy() for m in self.models])
+            state["body_inertia"] = np.array([m.body_inertia.copy() for m in self.models])
+            state["geom_friction"] = np.array([m.geom_friction.copy() for m in self.models])
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.state[:] = state["state"]
+        self.targets.q_d[:] = state["q_d"]
+        self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]
+        if "body_mass" in state:
+            for i, model in enumerate(self.models):
+                model.body_mass[:], model.body_inertia[:], model.geom_friction[:] = (
+                    state["body_mass"][i], state["body_inertia"][i], state["geom_friction"][i])
+
     def close(self) -> None:
-        self._pool.__exit__(None, None, None)
+        self._pool.close()
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (N, 3) and orientation quaternion (N, 4) of the pushed object."""

@@ -62,6 +62,7 @@ class PandaVecEnv:
         self.obs = np.zeros((n, task.obs_dim))
         self._history = None
         self._fresh = np.ones(n, bool)
+        self.unstable_total = 0  # worlds reset because their physics blew up, since construction
 
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
@@ -81,6 +82,9 @@ class PandaVecEnv:
     def reset(self, mask: np.ndarray | None = None, start: EpisodeStart | None = None) -> np.ndarray:
         """Start new episodes in the masked worlds (all by default); `start` fixes their initial
         configuration, goal and object (rows for the masked worlds), else the task samples them."""
+        if mask is None and getattr(self, "_restored", False):
+            self._restored = False  # resuming: the worlds continue, the reset only hands out their observation
+            return self.obs
         mask = np.ones(self.n_worlds, bool) if mask is None else np.asarray(mask, bool)
         worlds = np.flatnonzero(mask)
         if len(worlds) == 0:
@@ -129,6 +133,7 @@ class PandaVecEnv:
         # reset at once so that no NaN ever reaches the policy or the learner.
         unstable |= ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(reward)
         if unstable.any():
+            self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
             done |= unstable
             kept_obs = obs.copy()
@@ -140,6 +145,28 @@ class PandaVecEnv:
         self.fb = next_fb
         self.obs = obs
         return StepResult(obs, reward, done, success, unstable, record)
+
+    # Checkpointing -------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything needed to continue exactly where the worlds are (numpy arrays and the RNG)."""
+        return {
+            "backend": self.backend.state_dict(),
+            "integrator": None if self.action_space.integrator.previous is None else self.action_space.integrator.previous.copy(),
+            "goal": self.goal.copy(), "steps": self.steps.copy(), "previous_action": self.previous_action.copy(),
+            "obs": self.obs.copy(), "fresh": self._fresh.copy(), "history": self._history,
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore the worlds; the next full reset() (the collector's first) keeps them as they are."""
+        self.backend.load_state_dict(state["backend"])
+        self.action_space.integrator.previous = None if state["integrator"] is None else state["integrator"].copy()
+        self.goal, self.steps = state["goal"].copy(), state["steps"].copy()
+        self.previous_action, self.obs = state["previous_action"].copy(), state["obs"].copy()
+        self._fresh, self._history = state["fresh"].copy(), state["history"]
+        self.rng.bit_generator.state = state["rng"]
+        self.fb = self._feedback()
+        self._restored = True
 
     def close(self) -> None:
         self.backend.close()

@@ -236,7 +236,7 @@ def select_evaluated(runs: pd.DataFrame, k: int = N_EVALUATED, by: Iterable[str]
     return runs.index.isin(chosen)
 
 
-def _as_roots(roots) -> list[Path]:
+def as_roots(roots) -> list[Path]:
     if isinstance(roots, (str, Path)):
         return [Path(roots)]
     return [Path(r) for r in roots]
@@ -246,14 +246,17 @@ def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_sp
     """Read every run folder under `roots`; mark the evaluated policies (`evaluated` column)."""
     rows, curves, problems = [], [], []
     seen: dict[tuple, str] = {}
-    for root in _as_roots(roots):
+    for root in as_roots(roots):
         if not root.is_dir():
             problems.append(f"{root}: runs root does not exist")
             continue
         for run_dir in find_run_dirs(root):
             row, curve, run_problems = read_run(run_dir)
             problems += run_problems
-            key = (run_dir.parent.parent.name, run_dir.parent.name, run_dir.name)
+            # A sweep repeats (task, space, seed) at other velocity limits; that is no duplicate.
+            fraction = row["velocity_fraction"] if row else math.nan
+            key = (run_dir.parent.parent.name, run_dir.parent.name, run_dir.name,
+                   None if math.isnan(fraction) else round(fraction, 9))
             if key in seen:
                 problems.append(f"{run_dir}: duplicate of {seen[key]}, skipped")
                 continue

@@ -1,6 +1,7 @@
 """The paper's figures as PNGs: ER learning curves, NTE vs real SR, velocity-limit robustness.
 
-Bands and error bars are the 5th-95th percentiles across runs, as in the paper's captions. Every
+Bands and error bars are the 5th-95th percentiles across runs, as in the paper's captions,
+computed here rather than by seaborn, which would bootstrap. Every
 function returns None when its data is absent, so partial studies still produce what they can.
 """
 from __future__ import annotations
@@ -121,13 +122,33 @@ def plot_nte_vs_sr(runs: pd.DataFrame, nte: str):
     tasks = sorted(points["task"].unique(), key=task_sort_key)
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.6), squeeze=False)
     for ax, task in zip(axes[0], tasks):
-        data = points[points["task"] == task].assign(SR=lambda d: 100 * d["sr_real"])
+        data = points[points["task"] == task].assign(
+            SR=lambda d: 100 * d["sr_real"], family=lambda d: d["family"].str.upper(),
+            variant=lambda d: d["variant"].map({"base": "base", "oi": "OIΔ", "mi": "MIΔ"}))
         sns.scatterplot(data=data, x=nte, y="SR", hue="family", style="variant", ax=ax)
         ax.set_title(task)
         ax.set_xlabel(f"NTE ({nte.split('_')[1]})")
         ax.set_ylabel("SR real [%]")
     fig.tight_layout()
     return fig
+
+
+def _errorbars(ax, data: pd.DataFrame, y: str, order: list[str]) -> None:
+    """Mean per velocity fraction with 5th-95th percentile bars, one line per action space."""
+    low, high = PERCENTILES
+    palette = sns.color_palette("colorblind", n_colors=len(order))
+    for color, space in zip(palette, order):
+        rows = data[data["space"] == space].dropna(subset=[y])
+        if rows.empty:
+            continue
+        stats = rows.groupby("velocity_fraction")[y].agg(
+            mean="mean", low=lambda s: s.quantile(low), high=lambda s: s.quantile(high))
+        # Percentiles of equal values can land a rounding error past the mean; bars can't be negative.
+        below = (stats["mean"] - stats["low"]).clip(lower=0)
+        above = (stats["high"] - stats["mean"]).clip(lower=0)
+        ax.errorbar(stats.index, stats["mean"], yerr=[below, above], color=color, marker="o",
+                    capsize=3, label=space)
+    ax.legend(fontsize="small")
 
 
 def plot_robustness(runs: pd.DataFrame):
@@ -144,10 +165,10 @@ def plot_robustness(runs: pd.DataFrame):
     fig, axes = plt.subplots(2, len(tasks), figsize=(5 * len(tasks), 6), sharex="col", squeeze=False)
     for column, task in enumerate(tasks):
         in_task = data[data["task"] == task]
-        for ax, y, label in [(axes[0, column], "SR", "SR real [%]"), (axes[1, column], nte, f"NTE ({nte[4:]})")]:
-            sns.lineplot(data=in_task.dropna(subset=[y]), x="velocity_fraction", y=y, hue="space",
-                         hue_order=order, errorbar=("pi", 90), err_style="bars", marker="o", ax=ax)
-            ax.set_ylabel(label)
+        _errorbars(axes[0, column], in_task, "SR", order)
+        _errorbars(axes[1, column], in_task, nte, order)
+        axes[0, column].set_ylabel("SR real [%]")
+        axes[1, column].set_ylabel(f"NTE ({nte[4:]})")
         axes[0, column].set_title(f"{task}: one-step (OI) vs multi-step (MI) integration")
         axes[1, column].set_xlabel("velocity limit (fraction of the robot's)")
     fig.tight_layout()

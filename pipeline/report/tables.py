@@ -187,7 +187,7 @@ def to_markdown(table: pd.DataFrame, notes: list[str] = ()) -> str:
             lines.append("| " + " | ".join(parts) + " |")
         lines.append("")
     if notes:
-        lines += ["## Missing", "", *[f"- {n}" for n in notes], ""]
+        lines += ["## Missing or skipped", "", *[f"- {n}" for n in notes], ""]
     return "\n".join(lines)
 
 

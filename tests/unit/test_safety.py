@@ -210,7 +210,10 @@ def _time_optimal_to_dq_max(dt: float) -> np.ndarray:
             if up.sum() * dt >= v:
                 break
             n_hold += 1
-        up = up * (v / (up.sum() * dt))  # lands on dq_max exactly; scaling down keeps every limit
+        # Lands on dq_max (scaling down keeps every limit). The 1e-6 keeps the profile off the limits by
+        # more than roundoff: exactly on them, its own finite-difference jerk at 0.5 ms is ~1e-9 (relative)
+        # above the limit, the limiter rightly clips that, and catching up grows it to ~1e-8 rad.
+        up = up * (v / (up.sum() * dt)) * (1 - 1e-6)
         columns.append(np.concatenate([up, np.zeros(20), -up[::-1], np.zeros(5), -up, np.zeros(20), up[::-1],
                                        np.zeros(10)]))
     n = max(map(len, columns))
@@ -224,7 +227,7 @@ def test_time_optimal_signal_passes_unchanged_where_libfrankas_bound_clips_it(dt
     q_ref = (q0 + np.cumsum(np.cumsum(ddq, axis=0) * dt, axis=0) * dt)[:, None, :]
     limiter = JointRateLimiter(dt)
     _assert_within_limits(q0, q_ref, dt, limiter)
-    assert np.all(np.abs(_derivatives(q0, q_ref, dt)[0]).max(axis=(0, 1)) >= JOINT.dq_max * (1 - 1e-9))
+    assert np.all(np.abs(_derivatives(q0, q_ref, dt)[0]).max(axis=(0, 1)) >= JOINT.dq_max * (1 - 2e-6))
 
     limiter.reset(q0)
     np.testing.assert_allclose(_run(limiter, q_ref)[0], q_ref, rtol=0, atol=1e-9)

@@ -1,0 +1,163 @@
+"""Run a policy for whole episodes on a PandaVecEnv and record DESIGN §5's trajectory table.
+
+Used by the evaluation stages (simulation and real robot), by training's periodic grid evaluation
+and by the replay. Protocols:
+- reach: a fixed grid of goals spanning the goal box, `episodes` episodes cycling over it;
+- push: chained episodes, the object starting where it ended; the object is put back to a fresh
+  random start only when it left the allowed area or the policy failed to move it in the episode
+  (the paper's reset rule).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import torch
+
+from pipeline.envs.tasks import EpisodeStart
+from pipeline.envs.vec_env import PandaVecEnv
+from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
+
+Policy = Callable[[np.ndarray], np.ndarray]  # observations (N, obs_dim) -> actions (N, k)
+
+
+def deterministic_policy(actor_head: torch.nn.Module) -> Policy:
+    """The mean action of a GaussianHead, clipped to [-1, 1]."""
+
+    @torch.no_grad()
+    def act(obs: np.ndarray) -> np.ndarray:
+        loc, _ = actor_head(torch.as_tensor(obs, dtype=torch.float32))
+        return loc.clamp(-1.0, 1.0).numpy().astype(np.float64)
+
+    return act
+
+
+def reach_grid(goal_low, goal_high, points_per_axis) -> np.ndarray:
+    """Goals on a regular grid spanning the goal box: (prod(points), 3)."""
+    axes = [np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2]) for lo, hi, n in zip(goal_low, goal_high, points_per_axis)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _columns(prefix: str, array: np.ndarray) -> dict[str, np.ndarray]:
+    return {f"{prefix}_{i}": array[:, i] for i in range(array.shape[1])}
+
+
+def _rows(record: dict, episode: np.ndarray, step: int) -> dict[str, np.ndarray]:
+    """One policy step of N worlds in the trajectory schema."""
+    n = len(episode)
+    rows = {"episode": episode.copy(), "step": np.full(n, step)}
+    for key in ("a", "target", "feedback", "next_feedback", "q", "dq", "tau"):
+        rows |= _columns(key, record[key])
+    for key, array in (("ee", record["ee"]), ("goal", record["goal"]), ("obj", record["obj"])):
+        if array is not None:
+            rows |= {f"{key}_{axis}": array[:, i] for i, axis in enumerate("xyz")}
+    rows["reward"], rows["success"] = record["reward"], record["success"]
+    rows |= {f"viol_{name}": record["viol"][name] for name in CONSTRAINTS}
+    rows["violation"] = np.any([record["viol"][name] for name in CONSTRAINTS], axis=0)
+    rows["unstable"] = record["unstable"]
+    return rows
+
+
+def _start_columns(start: EpisodeStart, active: np.ndarray) -> dict[str, np.ndarray]:
+    """How each episode began (constant over its rows): what a replay needs to start from."""
+    n = len(active)
+    q = np.zeros((n, N_JOINTS))
+    q[active] = start.q
+    columns = _columns("start_q", q)
+    if start.obj is not None:
+        obj = np.zeros((n, 3))
+        obj[active] = start.obj
+        columns |= {f"start_obj_{axis}": obj[:, i] for i, axis in enumerate("xyz")}
+    return columns
+
+
+def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_ids: np.ndarray,
+                 active: np.ndarray | None = None) -> pd.DataFrame:
+    """One episode in each active world from `start` (rows for the active worlds); the table of
+    every policy step. Requires an env built with track_constraints=True."""
+    active = np.ones(env.n_worlds, bool) if active is None else active
+    obs = env.reset(active, start)
+    start_columns = _start_columns(start, active)
+    tables = []
+    for step in range(env.episode_steps):
+        result = env.step(policy(obs))
+        rows = _rows(result.record, np.full(env.n_worlds, -1), step) | start_columns
+        rows["episode"][active] = episode_ids
+        tables.append(pd.DataFrame({k: v[active] for k, v in rows.items()}))
+        obs = result.obs
+    return pd.concat(tables, ignore_index=True)
+
+
+def load_policy(cfg, run_dir) -> Policy:
+    """The deterministic policy of a run's checkpoint."""
+    from pipeline import checkpoint
+    from pipeline.rl.networks import make_agent
+    from pipeline.rl.ppo import network_sizes
+    from torchrl.data import Bounded
+    from pipeline.envs.factory import make_action_space, make_task
+
+    path = Path(run_dir) / "checkpoint.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}: run the train stage first")
+    dim = make_action_space(cfg).dim
+    actor, _, _ = make_agent(make_task(cfg).obs_dim, dim, network_sizes(cfg), cfg.task.ppo.init_log_std,
+                             Bounded(-1.0, 1.0, (dim,)))
+    actor.load_state_dict(checkpoint.load(path)["actor"])
+    return deterministic_policy(actor.module[0].module)
+
+
+def evaluate(cfg, env: PandaVecEnv, policy: Policy) -> pd.DataFrame:
+    """The paper's evaluation protocol for cfg's task on env (simulation or real robot)."""
+    if cfg.task.name == "reach":
+        goals = reach_grid(cfg.task.goal_low, cfg.task.goal_high, cfg.task.eval_grid)
+        return evaluate_reach(env, policy, goals, cfg.eval.episodes)
+    return evaluate_push(env, policy, cfg.eval.episodes, cfg.task.max_eval_distance)
+
+
+def evaluate_reach(env: PandaVecEnv, policy: Policy, goals: np.ndarray, episodes: int) -> pd.DataFrame:
+    """`episodes` episodes cycling over the goal grid, env.n_worlds at a time."""
+    goal_sequence = goals[np.arange(episodes) % len(goals)]
+    tables = []
+    for first in range(0, episodes, env.n_worlds):
+        ids = np.arange(first, min(first + env.n_worlds, episodes))
+        active = np.zeros(env.n_worlds, bool)
+        active[: len(ids)] = True
+        start = env.task.sample_start(env.rng, len(ids), goal=goal_sequence[ids])
+        tables.append(run_episodes(env, policy, start, ids, active))
+    return pd.concat(tables, ignore_index=True)
+
+
+def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int, area_margin: float, moved_threshold: float = 0.01) -> pd.DataFrame:
+    """Chained push episodes in each world: the object starts where the last episode left it, and is
+    reset only when it left the goal area (by more than area_margin) or did not move in the episode."""
+    task = env.task
+    n = env.n_worlds
+    objects = task.sample_object(env.rng, n)
+    tables, next_id = [], 0
+    while next_id < episodes:
+        count = min(n, episodes - next_id)
+        active = np.zeros(n, bool)
+        active[:count] = True
+        start = task.sample_start(env.rng, count, obj=objects[:count])
+        table = run_episodes(env, policy, start, np.arange(next_id, next_id + count), active)
+        tables.append(table)
+        final = table.loc[table.groupby("episode")["step"].idxmax()].sort_values("episode")
+        end = final[["obj_x", "obj_y", "obj_z"]].to_numpy()
+        moved = np.linalg.norm(end[:, :2] - objects[:count, :2], axis=1) >= moved_threshold
+        inside = np.all((end[:, :2] >= task.goal_low[:2] - area_margin) & (end[:, :2] <= task.goal_high[:2] + area_margin), axis=1)
+        keep = moved & inside
+        objects[:count] = np.where(keep[:, None], np.concatenate([end[:, :2], np.full((count, 1), task.object_half_size)], axis=1),
+                                   task.sample_object(env.rng, count))
+        next_id += count
+    return pd.concat(tables, ignore_index=True)
+
+
+def final_success(env: PandaVecEnv, policy: Policy, start: EpisodeStart) -> np.ndarray:
+    """Success of one episode from `start` in every world, without recording the trajectory."""
+    obs = env.reset(None, start)
+    for _ in range(env.episode_steps):
+        result = env.step(policy(obs))
+        obs = result.obs
+    return result.success.copy()

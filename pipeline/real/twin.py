@@ -1,0 +1,184 @@
+"""The twin: a stand-in for the physical Panda, deliberately not the training simulation.
+
+Per 60 Hz policy step it runs 16 or 17 ticks at 1 kHz (the action held in between). Every tick:
+measure q, dq with sensor noise -> safety layer on the joint targets (5 Hz low-pass filter, rate
+limiter to Franka's velocity/acceleration/jerk limits; all spaces but jt) -> joint impedance law
+with gravity from the controller's *nominal* model (Pinocchio, the unperturbed MJCF) -> torque
+saturation -> actuation delay -> a MuJoCo world whose dynamics differ from the training simulation:
+perturbed link masses/inertias/centres of mass, joint Coulomb and viscous friction, more armature,
+and a box outside the training randomisation. conf/real/twin.yaml documents every parameter.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from pipeline.control.action_spaces import JointCommand
+from pipeline.control.jic import JointImpedance
+from pipeline.control.safety import SafetyLayer
+from pipeline.control.targets import JointTargets
+from pipeline.envs.sim import Ticks
+from pipeline.robot.limits import JOINT, N_JOINTS
+from pipeline.robot.model import JointDynamics, load_pinocchio, load_scene
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class TwinParams:
+    physics_hz: float
+    safety_enabled: bool
+    cutoff_hz: float
+    margin: float
+    coulomb_friction: tuple
+    viscous_friction: tuple
+    armature: float
+    mass_error: float
+    inertia_error: float
+    com_error: float
+    delay_ms: int
+    q_noise: float
+    dq_noise: float
+    torque_saturation: float
+    box_friction: float
+    box_mass: float
+    seed: int
+
+    @classmethod
+    def from_config(cls, twin: dict) -> "TwinParams":
+        safety = twin["safety"]
+        return cls(float(twin["physics_hz"]), bool(safety["enabled"]), float(safety["cutoff_hz"]), float(safety["margin"]),
+                   tuple(twin["coulomb_friction"]), tuple(twin["viscous_friction"]), float(twin["armature"]),
+                   float(twin["mass_error"]), float(twin["inertia_error"]), float(twin["com_error"]), int(twin["delay_ms"]),
+                   float(twin["q_noise"]), float(twin["dq_noise"]), float(twin["torque_saturation"]),
+                   float(twin["box_friction"]), float(twin["box_mass"]), int(twin["seed"]))
+
+
+def twin_model(scene: str, params: TwinParams, sim_joint_damping: float) -> mujoco.MjModel:
+    """The twin's world: the same MJCF with its dynamics perturbed as params says (seeded)."""
+    model = load_scene(scene, 1.0 / params.physics_hz, JointDynamics(params.armature, sim_joint_damping))
+    rng = np.random.default_rng(params.seed)
+    links = [int(model.jnt_bodyid[j]) for j in range(N_JOINTS)]
+    hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
+    for body in links + [hand]:
+        model.body_mass[body] *= max(0.5, 1.0 + rng.normal(0.0, params.mass_error))
+        model.body_inertia[body] *= np.clip(1.0 + rng.normal(0.0, params.inertia_error, 3), 0.5, 1.5)
+        model.body_ipos[body] += rng.normal(0.0, params.com_error, 3)
+    model.dof_damping[:N_JOINTS] += np.asarray(params.viscous_friction)
+    model.dof_frictionloss[:N_JOINTS] = np.asarray(params.coulomb_friction)
+    # The world has no gravity compensation of its own: the controller's nominal model provides it.
+    model.body_gravcomp[:] = 0.0
+    model.jnt_actgravcomp[:] = 0
+    if scene == "push":
+        geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object")
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+        model.geom_friction[geom, 0] = params.box_friction
+        model.body_inertia[body] *= params.box_mass / model.body_mass[body]
+        model.body_mass[body] = params.box_mass
+    return model
+
+
+class TwinBackend:
+    def __init__(self, scene: str, n_worlds: int, impedance: JointImpedance, policy_hz: float, params: TwinParams,
+                 sim_joint_damping: float, torque_mode: bool, n_threads: int = 1, noise_seed: int = 0,
+                 max_joint_speed: float = 20.0):
+        self.params, self.n_worlds, self.impedance = params, n_worlds, impedance
+        self.model = twin_model(scene, params, sim_joint_damping)
+        JointImpedance(np.zeros(N_JOINTS), np.zeros(N_JOINTS)).configure_actuators(self.model)  # plain torque motors
+        self.models = [self.model] * n_worlds
+        self.dt, self.policy_hz = self.model.opt.timestep, policy_hz
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.max_joint_speed = max_joint_speed
+        self.pin_model, self.pin_data = load_pinocchio()  # the controller's nominal model
+        self.safety = SafetyLayer(params.cutoff_hz, self.dt, params.margin, enabled=params.safety_enabled and not torque_mode)
+        self.targets = JointTargets(n_worlds)
+        self.noise = np.random.default_rng(noise_seed)
+        self._datas = [mujoco.MjData(self.model) for _ in range(max(1, n_threads))]
+        self._pool = rollout.Rollout(nthread=n_threads if n_threads > 1 else 0)
+        self.state = np.zeros((n_worlds, mujoco.mj_stateSize(self.model, _STATE)))
+        self._delay = max(0, params.delay_ms * round(params.physics_hz / 1000))
+        self._pending = np.zeros((self._delay, n_worlds, N_JOINTS))  # torques computed, not yet applied
+        self._tau_limit = params.torque_saturation * JOINT.tau_max
+        self._policy_steps = 0
+        self.controller_tau = np.zeros((n_worlds, N_JOINTS))
+        self._measured = (np.zeros((n_worlds, N_JOINTS)), np.zeros((n_worlds, N_JOINTS)))
+        self.safety.reset(np.zeros((n_worlds, N_JOINTS)))  # every world gets a state; episodes reset theirs
+        self._one_out = (np.zeros((n_worlds, 1, self.state.shape[1])), np.zeros((n_worlds, 1, self.model.nsensordata)))
+
+    # Sensing -------------------------------------------------------------------------------------
+    @property
+    def qpos(self):
+        return self.state[:, 1 : 1 + self.nq]
+
+    @property
+    def qvel(self):
+        return self.state[:, 1 + self.nq : 1 + self.nq + self.nv]
+
+    def _sense(self) -> tuple[np.ndarray, np.ndarray]:
+        q = self.qpos[:, :N_JOINTS] + self.noise.normal(0.0, self.params.q_noise, (self.n_worlds, N_JOINTS))
+        dq = self.qvel[:, :N_JOINTS] + self.noise.normal(0.0, self.params.dq_noise, (self.n_worlds, N_JOINTS))
+        self._measured = (q, dq)
+        return q, dq
+
+    def measured(self):
+        return self._measured[0].copy(), self._measured[1].copy()
+
+    def object_pose(self):
+        return self.qpos[:, N_JOINTS : N_JOINTS + 3].copy(), self.qpos[:, N_JOINTS + 3 : N_JOINTS + 7].copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) of the nominal model, per world."""
+        import pinocchio
+
+        return np.array([pinocchio.computeGeneralizedGravity(self.pin_model, self.pin_data, qi) for qi in q])
+
+    # Episodes ------------------------------------------------------------------------------------
+    def reset(self, mask: np.ndarray, qpos: np.ndarray) -> None:
+        self.state[mask] = 0.0
+        self.state[mask, 1 : 1 + self.nq] = qpos
+        q, dq = self._sense()
+        self.targets.reset(self.qpos[:, :N_JOINTS], mask)
+        self.safety.reset(self.qpos[:, :N_JOINTS], mask)
+        # The brakes release with the robot held: the pending torques are the holding torque.
+        self._pending[:, mask] = self.gravity(self.qpos[mask, :N_JOINTS])[None]
+        self.controller_tau[mask] = 0.0
+
+    def _ticks_this_step(self) -> int:
+        k = self._policy_steps
+        self._policy_steps += 1
+        ratio = self.params.physics_hz / self.policy_hz
+        return math.floor((k + 1) * ratio + 1e-9) - math.floor(k * ratio + 1e-9)
+
+    def step(self, command: JointCommand) -> tuple[Ticks, np.ndarray]:
+        n_ticks = self._ticks_this_step()
+        q_d, dq_d, tau_ff = self.targets.ticks(command, n_ticks, self.dt)
+        n = self.n_worlds
+        q_out, dq_out, tau_out, q_d_out = (np.empty((n, n_ticks, N_JOINTS)) for _ in range(4))
+        states, sensors = self._one_out
+        for k in range(n_ticks):
+            q_m, dq_m = self._sense() if k else self._measured
+            q_target, dq_target = self.safety(q_d[:, k]) if self.safety.enabled else (q_d[:, k], dq_d[:, k])
+            law = self.impedance.torque(q_target, dq_target, q_m, dq_m, tau_ff[:, k])
+            command_tau = np.clip(law + self.gravity(q_m), -self._tau_limit, self._tau_limit)
+            if self._delay:
+                applied = self._pending[0].copy()
+                self._pending = np.roll(self._pending, -1, axis=0)
+                self._pending[-1] = command_tau
+            else:
+                applied = command_tau
+            self._pool.rollout(self.models, self._datas, self.state, applied[:, None, :], state=states, sensordata=sensors,
+                               nstep=1, skip_checks=True)
+            self.state[:] = states[:, 0]
+            q_out[:, k], dq_out[:, k] = self.qpos[:, :N_JOINTS], self.qvel[:, :N_JOINTS]
+            tau_out[:, k], q_d_out[:, k] = applied, q_target
+            self.controller_tau = law
+        self._sense()
+        unstable = ~np.all(np.isfinite(self.state), axis=1) | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1)
+        return Ticks(q_out, dq_out, tau_out, q_d_out, self.dt), unstable
+
+    def close(self) -> None:
+        self._pool.close()

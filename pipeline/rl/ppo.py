@@ -1,0 +1,116 @@
+"""Helpers of the PPO training script (pipeline/stages/train.py): the agent, the loss, statistics."""
+from __future__ import annotations
+
+import csv
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from pipeline.config import Config
+from pipeline.rl.networks import make_agent
+
+log = logging.getLogger("pipeline.train")
+
+TRAIN_COLUMNS = ["iteration", "frames", "er_mean", "er_std", "success", "sr_grid", "episodes", "unstable",
+                 "loss_objective", "loss_critic", "seconds", "frames_per_s"]
+
+
+def network_sizes(cfg: Config) -> list[int]:
+    """The paper's MLP for the task; jt gets the two extra 1024-unit layers."""
+    hidden = list(cfg.task.network)
+    if cfg.action_space.base == "jt":
+        hidden = list(cfg.task.torque_extra_layers) + hidden
+    return hidden
+
+
+def build_agent(cfg: Config, env):
+    ppo = cfg.task.ppo
+    actor, critic, norm = make_agent(env.vec_env.task.obs_dim, env.vec_env.action_space.dim, network_sizes(cfg),
+                                     ppo.init_log_std, env.action_spec)
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=ppo.clip_epsilon, entropy_bonus=ppo.entropy_coef > 0,
+                       entropy_coeff=ppo.entropy_coef, critic_coeff=ppo.critic_coef, normalize_advantage=True,
+                       loss_critic_type="l2")
+    advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=critic, average_gae=False)
+    return actor, critic, norm, loss, advantage
+
+
+@dataclass
+class EpisodeStats:
+    """Running returns of the N worlds across batches; finished episodes' returns and successes."""
+
+    returns: torch.Tensor
+
+    @classmethod
+    def zeros(cls, n: int) -> "EpisodeStats":
+        return cls(torch.zeros(n))
+
+    def update(self, batch) -> tuple[torch.Tensor, torch.Tensor, int]:
+        reward = batch["next", "reward"][..., 0]
+        done = batch["next", "done"][..., 0]
+        success = batch["next", "success"][..., 0]
+        finished, succeeded = [], []
+        for t in range(reward.shape[1]):
+            self.returns += reward[:, t]
+            ended = done[:, t]
+            if ended.any():
+                finished.append(self.returns[ended].clone())
+                succeeded.append(success[:, t][ended].float())
+                self.returns[ended] = 0.0
+        if not finished:
+            return torch.empty(0), torch.empty(0), 0
+        return torch.cat(finished), torch.cat(succeeded), int(sum(len(f) for f in finished))
+
+
+class TrainLog:
+    """train.csv, appended row by row and flushed, so a killed run keeps every finished iteration."""
+
+    def __init__(self, path: Path, keep_until: int):
+        self.path = Path(path)
+        rows = []
+        if self.path.exists() and keep_until > 0:
+            with self.path.open() as f:
+                rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= keep_until]
+        with self.path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=TRAIN_COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    def append(self, row: dict) -> None:
+        with self.path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=TRAIN_COLUMNS).writerow({k: row.get(k, "") for k in TRAIN_COLUMNS})
+
+
+class Progress:
+    """A tqdm bar on a terminal, plain log lines otherwise (or nothing)."""
+
+    def __init__(self, mode: str, total_frames: int, initial_frames: int, every_s: float = 10.0):
+        if mode == "auto":
+            mode = "bar" if sys.stderr.isatty() else "log"
+        self.mode, self.total, self.every_s, self._last = mode, total_frames, every_s, 0.0
+        self.start_time, self.start_frames = time.time(), initial_frames
+        self.bar = None
+        if mode == "bar":
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total_frames, initial=initial_frames, unit="frames", unit_scale=True, dynamic_ncols=True)
+
+    def update(self, frames: int, added: int, er: float, success: float, sr_grid: float) -> None:
+        rate = (frames - self.start_frames) / max(time.time() - self.start_time, 1e-9)
+        if self.bar is not None:
+            self.bar.update(added)
+            self.bar.set_postfix(ER=f"{er:.1f}", success=f"{success:.2f}", sr_grid=f"{sr_grid:.2f}", refresh=False)
+        elif self.mode == "log" and (time.time() - self._last > self.every_s or frames >= self.total):
+            self._last = time.time()
+            eta = (self.total - frames) / max(rate, 1e-9)
+            log.info("frames %d/%d (%.0f%%)  %.0f frames/s  ER %.2f  success %.2f  sr_grid %.2f  ETA %.0f s",
+                     frames, self.total, 100 * frames / self.total, rate, er, success, sr_grid, eta)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

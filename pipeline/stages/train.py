@@ -1,0 +1,131 @@
+"""Stage `train`: PPO with TorchRL on the batched simulation; writes checkpoint.pt and train.csv.
+
+Shaped like TorchRL's sota-implementations/ppo: read the config once, build env/agent/loss, then one
+loop of collect -> GAE -> epochs of minibatch updates -> log -> checkpoint. A killed run resumes
+from its last checkpoint (the worlds' state and every RNG included, so it continues as if never
+stopped).
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torchrl.collectors import Collector
+
+from pipeline import checkpoint
+from pipeline.config import Config
+from pipeline.envs.factory import make_sim_env
+from pipeline.envs.torchrl_env import PandaTorchEnv
+from pipeline.evaluation import deterministic_policy, final_success, reach_grid
+from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, build_agent
+
+CHECKPOINT = "checkpoint.pt"
+
+
+def grid_evaluator(cfg: Config):
+    """Success rate of the deterministic policy on the reach evaluation grid (None for push, whose
+    evaluation protocol is the eval_sim stage's)."""
+    if cfg.task.name != "reach":
+        return None
+    goals = reach_grid(cfg.task.goal_low, cfg.task.goal_high, cfg.task.eval_grid)
+    env = make_sim_env(cfg, len(goals), seed=cfg.seed + 1_000_003)
+
+    def evaluate(actor_head) -> float:
+        start = env.task.sample_start(np.random.default_rng(cfg.seed), len(goals), goal=goals)
+        return float(final_success(env, deterministic_policy(actor_head), start).mean())
+
+    return evaluate
+
+
+def run(cfg: Config, run_dir: Path, tracker) -> None:
+    ppo, train = cfg.task.ppo, cfg.train
+    frames_per_batch = ppo.n_envs * ppo.steps_per_env
+    minibatch_size = frames_per_batch // ppo.minibatches
+    iterations = math.ceil(train.frames / frames_per_batch)
+    eval_every = max(1, cfg.train.eval_every)
+    torch.set_num_threads(train.torch_threads)
+    torch.manual_seed(cfg.seed)
+
+    vec_env = make_sim_env(cfg, ppo.n_envs, cfg.seed)
+    env = PandaTorchEnv(vec_env)
+    actor, critic, norm, loss_module, advantage = build_agent(cfg, env)
+    optimizer = torch.optim.Adam(loss_module.parameters(), lr=ppo.lr, eps=1e-5)
+    actor_head = actor.module[0].module
+    evaluate_grid = grid_evaluator(cfg)
+    stats = EpisodeStats.zeros(ppo.n_envs)
+
+    start_iteration, frames, seconds = 0, 0, 0.0
+    path = run_dir / CHECKPOINT
+    if path.exists():
+        state = checkpoint.load(path)
+        actor.load_state_dict(state["actor"]), critic.load_state_dict(state["critic"])
+        optimizer.load_state_dict(state["optimizer"])
+        vec_env.load_state_dict(state["env"])
+        torch.set_rng_state(state["torch_rng"])
+        stats.returns = state["returns"]
+        start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
+    train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration)
+    if start_iteration >= iterations:
+        return
+
+    collector = Collector(env, actor, frames_per_batch=frames_per_batch,
+                          total_frames=(iterations - start_iteration) * frames_per_batch, trust_policy=True)
+    progress = Progress(train.progress, iterations * frames_per_batch, frames)
+    sr_grid = float("nan")
+    tick = time.time()
+    for iteration, batch in enumerate(collector, start=start_iteration + 1):
+        if ppo.anneal_lr:
+            for group in optimizer.param_groups:
+                group["lr"] = ppo.lr * (1.0 - (iteration - 1) / iterations)
+        with torch.no_grad():
+            advantage(batch)
+        flat = batch.reshape(-1)
+        for _ in range(ppo.epochs):
+            for index in torch.randperm(flat.shape[0]).split(minibatch_size):
+                losses = loss_module(flat[index])
+                loss = losses["loss_objective"] + losses["loss_critic"] + (losses["loss_entropy"] if "loss_entropy" in losses.keys() else 0.0)
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(loss_module.parameters(), ppo.max_grad_norm)
+                optimizer.step()
+        norm.update(batch["observation"])
+        collector.update_policy_weights_()
+
+        returns, successes, episodes = stats.update(batch)
+        frames += frames_per_batch
+        now = time.time()
+        elapsed, tick = now - tick, now
+        seconds += elapsed
+        if evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations):
+            sr_grid = evaluate_grid(actor_head)
+        row = {
+            "iteration": iteration, "frames": frames,
+            "er_mean": float(returns.mean()) if episodes else float("nan"),
+            "er_std": float(returns.std()) if episodes > 1 else float("nan"),
+            "success": float(successes.mean()) if episodes else float("nan"),
+            "sr_grid": sr_grid if evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations) else float("nan"),
+            "episodes": episodes, "unstable": vec_env.unstable_total,
+            "loss_objective": float(losses["loss_objective"]), "loss_critic": float(losses["loss_critic"]),
+            "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
+        }
+        train_log.append(row)
+        tracker.log_metrics({k: row[k] for k in ("er_mean", "success", "sr_grid", "loss_objective", "loss_critic")}, step=frames)
+        progress.update(frames, frames_per_batch, row["er_mean"], row["success"], sr_grid)
+        if iteration % train.checkpoint_every == 0 or iteration == iterations:
+            checkpoint.save(path, {
+                "actor": actor.state_dict(), "critic": critic.state_dict(), "optimizer": optimizer.state_dict(),
+                "env": vec_env.state_dict(), "torch_rng": torch.get_rng_state(), "returns": stats.returns,
+                "iteration": iteration, "frames": frames, "seconds": seconds,
+            })
+    progress.close()
+    collector.shutdown()
+    vec_env.close()
+
+
+if __name__ == "__main__":
+    from pipeline.cli import stage_main
+
+    stage_main("train")

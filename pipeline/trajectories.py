@@ -1,0 +1,70 @@
+"""The trajectory table (DESIGN §5): one row per policy step, written as Parquet.
+
+Columns (k = action dimension, m = control-variable dimension of the action space; both equal
+except for cp, whose action and target are 9-dimensional: position and the 6D rotation):
+
+    episode, step                        int: episode id, policy step in the episode (0-based)
+    a_0..a_{k-1}                         the policy's action in [-1, 1]
+    target_0..target_{m-1}              v_d set at this step (the control variable's target)
+    feedback_0..                         v measured at the start of the step
+    next_feedback_0..                    v measured after the step
+    q_0..q_6, dq_0..dq_6, tau_0..tau_6   joint positions/velocities after the step, applied torque (Nm,
+                                         gravity included) at the step's last controller tick
+    ee_x, ee_y, ee_z                     end-effector position after the step, m (robot base frame)
+    goal_x, goal_y, goal_z               the episode's goal
+    obj_x, obj_y, obj_z                  push only: the object's position after the step
+    start_q_0..start_q_6                 the episode's initial joint configuration (what a replay starts from)
+    start_obj_x, start_obj_y, start_obj_z   push only: the object's initial position
+    reward, success                      the step's reward; the task's success test after the step
+    viol_<constraint>                    one bool per constraint (pipeline.robot.limits.CONSTRAINTS),
+                                         true when any controller tick of the step violated it
+    violation                            any viol_*
+    unstable                             the physics blew up in this step (the world was reset)
+
+Units are SI throughout. `write_trajectories` writes atomically, so a crash never leaves half a file.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
+
+
+def required_columns(task: str) -> list[str]:
+    columns = ["episode", "step", "a_0", "target_0", "feedback_0", "next_feedback_0"]
+    columns += [f"{p}_{j}" for p in ("q", "dq", "tau", "start_q") for j in range(N_JOINTS)]
+    columns += [f"{p}_{axis}" for p in ("ee", "goal") for axis in "xyz"]
+    if task == "push":
+        columns += [f"{p}_{axis}" for p in ("obj", "start_obj") for axis in "xyz"]
+    columns += ["reward", "success", "violation"] + [f"viol_{name}" for name in CONSTRAINTS]
+    return columns
+
+
+def validate_trajectories(table: pd.DataFrame, task: str, action_dim: int | None = None, source: str = "table") -> pd.DataFrame:
+    missing = [c for c in required_columns(task) if c not in table.columns]
+    if missing:
+        raise ValueError(f"{source} lacks trajectory columns {missing} (schema: pipeline/trajectories.py, docs/trajectories.md)")
+    if action_dim is not None:
+        actions = [c for c in table.columns if c.startswith("a_")]
+        if len(actions) != action_dim:
+            raise ValueError(f"{source} has {len(actions)} action columns, the action space has {action_dim}")
+    if table.duplicated(["episode", "step"]).any():
+        raise ValueError(f"{source} has duplicate (episode, step) rows")
+    return table
+
+
+def write_trajectories(table: pd.DataFrame, path: Path) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    table.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def read_trajectories(path, task: str, action_dim: int | None = None) -> pd.DataFrame:
+    path = Path(str(path))
+    if not path.exists():
+        raise FileNotFoundError(f"trajectory file {path} does not exist")
+    return validate_trajectories(pd.read_parquet(path), task, action_dim, source=str(path))

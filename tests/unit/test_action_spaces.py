@@ -1,0 +1,648 @@
+"""The 13 action spaces without a simulator: scaling, integrators, resets, joint targets, IK, rotations.
+
+Feedback is built by hand: q, dq, tau chosen here, the end-effector state from PandaKinematics (which
+needs only the MuJoCo model, checked against MuJoCo and Pinocchio in test_robot_model.py). Expected
+values are written from the datasheet limits and DESIGN §2, not read back from the code under test.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from pipeline.compose import load_config
+from pipeline.control import rotations
+from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, ActionSpace, Feedback, JointCommand, JointPosition,
+                                            JointVelocity, MultiStepIntegrator)
+from pipeline.control.targets import JointTargets
+from pipeline.envs.factory import make_action_space
+from pipeline.robot.kinematics import PandaKinematics
+from pipeline.robot.limits import JOINT, N_JOINTS, Q_DEFAULT
+from pipeline.robot.model import load_scene
+
+KIN = PandaKinematics(load_scene("reach", 1 / 120))
+DT = 1 / 60  # policy period (conf/sim/train.yaml: policy_hz 60)
+DELTA_SPACES = [n for n in ACTION_SPACE_NAMES if n.startswith(("oi_", "mi_"))]
+ONE_STEP = [n for n in DELTA_SPACES if n.startswith("oi_")]
+MULTI_STEP = [n for n in DELTA_SPACES if n.startswith("mi_")]
+PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+# Cartesian limits from the datasheet (DESIGN §2): translation, rotation.
+V_CART = np.array([1.7] * 3 + [2.5] * 3)
+A_CART = np.array([13.0] * 3 + [25.0] * 3)
+CP_BOX = (np.array([0.2, -0.6, 0.0]), np.array([0.8, 0.6, 0.8]))  # conf/action_space/*.yaml position_min/max
+
+
+# Helpers --------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def _config(name: str, *overrides: str):
+    return load_config([f"action_space={name}", *overrides])
+
+
+def space(name: str, *overrides: str) -> ActionSpace:
+    return make_action_space(_config(name, *overrides))
+
+
+def feedback(q, dq=None, tau=None) -> Feedback:
+    q = np.atleast_2d(np.asarray(q, float))
+    dq = np.zeros_like(q) if dq is None else np.atleast_2d(np.asarray(dq, float))
+    tau = np.zeros_like(q) if tau is None else np.atleast_2d(np.asarray(tau, float))
+    return Feedback(q, dq, tau, KIN(q))
+
+
+def random_feedback(rng, n, spread=0.3, speed=0.1) -> Feedback:
+    """Configurations around q_def with the end effector inside the cp target box, slow motion."""
+    q = np.empty((n, N_JOINTS))
+    for i in range(n):
+        while True:
+            q[i] = np.clip(Q_DEFAULT + rng.uniform(-spread, spread, N_JOINTS), JOINT.q_min, JOINT.q_max)
+            if np.all((KIN(q[i]).position[0] > CP_BOX[0] + 0.01) & (KIN(q[i]).position[0] < CP_BOX[1] - 0.01)):
+                break
+    return feedback(q, rng.uniform(-speed, speed, (n, N_JOINTS)), rng.uniform(-5, 5, (n, N_JOINTS)))
+
+
+def expected_limits(name: str, *overrides: str):
+    """v_min, v_max of the space from the datasheet and the config fractions."""
+    a = _config(name, *overrides).action_space
+    if a.base == "jp":
+        return np.asarray(JOINT.q_min), np.asarray(JOINT.q_max)
+    if a.base == "jv":
+        return -a.velocity_fraction * JOINT.dq_max, a.velocity_fraction * JOINT.dq_max
+    if a.base == "jt":
+        return -a.torque_fraction * JOINT.tau_max, a.torque_fraction * JOINT.tau_max
+    if a.base == "cv":
+        return -a.velocity_fraction * V_CART, a.velocity_fraction * V_CART
+    assert a.base == "cp"
+    return np.r_[a.position_min, -np.ones(6)], np.r_[a.position_max, np.ones(6)]
+
+
+def expected_step_bound(name: str, *overrides: str) -> np.ndarray:
+    """c * (bound of dv/dt) * dt: jp dq_max, jv ddq_max, cv Cartesian acceleration, cp Cartesian velocity."""
+    a = _config(name, *overrides).action_space
+    rate = {"jp": JOINT.dq_max, "jv": JOINT.ddq_max, "cv": A_CART, "cp": np.r_[V_CART[:3], [2.5] * 6]}[a.base]
+    return a.c * rate * DT
+
+
+def six_d_is_valid(x6: np.ndarray) -> bool:
+    b1, b2 = x6[..., :3], x6[..., 3:6]
+    return (np.allclose(np.linalg.norm(b1, axis=-1), 1, atol=1e-10) and np.allclose(np.linalg.norm(b2, axis=-1), 1, atol=1e-10)
+            and np.allclose(np.sum(b1 * b2, axis=-1), 0, atol=1e-10))
+
+
+def rodrigues(rotvec: np.ndarray) -> np.ndarray:
+    """exp([w]x) for one rotation vector, written out independently of pipeline.control.rotations."""
+    angle = np.linalg.norm(rotvec)
+    if angle < 1e-15:
+        return np.eye(3)
+    k = rotvec / angle
+    skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * skew + (1 - np.cos(angle)) * skew @ skew
+
+
+def elementary(axis: int, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return {0: np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+            1: np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            2: np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+
+
+def quaternion_matrix(quat) -> np.ndarray:
+    w, x, y, z = np.asarray(quat) / np.linalg.norm(quat)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def test_the_thirteen_spaces():
+    assert sorted(ACTION_SPACE_NAMES) == sorted(
+        ["jt", "jp", "jv", "cp", "cv"] + [p + b for p in ("oi_delta_", "mi_delta_") for b in ("jp", "jv", "cp", "cv")])
+    for name in ACTION_SPACE_NAMES:
+        assert space(name).name == name
+
+
+# s(a): [-1, 1] onto the limits ------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ACTION_SPACE_NAMES)
+def test_scale_maps_the_unit_box_onto_the_limits(name):
+    sp = space(name)
+    low, high = expected_limits(name)
+    np.testing.assert_allclose(sp.limits()[0], low, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sp.limits()[1], high, rtol=0, atol=1e-12)
+    k = sp.dim
+    assert k == len(low)
+    a = np.stack([-np.ones(k), np.ones(k), np.zeros(k), np.full(k, 0.5), np.full(k, -3.0), np.full(k, 3.0)])
+    s = sp.base.scale(a)
+    np.testing.assert_allclose(s[0], low, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[1], high, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[2], (low + high) / 2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[3], low + 0.75 * (high - low), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[4], low, rtol=0, atol=1e-12)  # out-of-range actions saturate
+    np.testing.assert_allclose(s[5], high, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["jt", "jp", "jv", "cp", "cv"])
+def test_spaces_without_integrator_target_s_of_a(name):
+    sp = space(name)
+    low, high = expected_limits(name)
+    fb = random_feedback(np.random.default_rng(0), 3)
+    sp.reset(fb)
+    a = np.array([-np.ones(sp.dim), np.ones(sp.dim), np.zeros(sp.dim)])
+    command, v_d = sp(a, fb)
+    expected = np.stack([low, high, (low + high) / 2])
+    if name == "cp":
+        # Rotation part of s(a) is the 6D vector itself (limits +-1); the position maps onto the box.
+        np.testing.assert_allclose(v_d[:, :3], expected[:, :3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(v_d[:, 3:], a[:, 3:], rtol=0, atol=1e-12)
+    else:
+        np.testing.assert_allclose(v_d, expected, rtol=0, atol=1e-12)
+    assert command.mode == {"jt": "torque", "jp": "position", "jv": "velocity", "cp": "velocity", "cv": "velocity"}[name]
+    if name in ("jt", "jp", "jv"):
+        np.testing.assert_array_equal(command.value, v_d)  # the joint spaces pass v_d to the controller
+
+
+# Feedback: what each space measures -----------------------------------------------------------------
+def test_feedback_of_each_base_space():
+    rng = np.random.default_rng(3)
+    fb = random_feedback(rng, 4, speed=0.5)
+    np.testing.assert_array_equal(space("jp").feedback(fb), fb.q)
+    np.testing.assert_array_equal(space("jv").feedback(fb), fb.dq)
+    np.testing.assert_array_equal(space("jt").feedback(fb), fb.tau)
+    cp = space("cp").feedback(fb)
+    np.testing.assert_allclose(cp, np.concatenate([fb.ee.position, fb.ee.rotation[:, :, 0], fb.ee.rotation[:, :, 1]], axis=1))
+    # CV: linear velocity and intrinsic-XYZ Euler rates, checked by finite differences of the kinematics.
+    cv, h = space("cv").feedback(fb), 1e-6
+    ahead, behind = KIN(fb.q + h * fb.dq), KIN(fb.q - h * fb.dq)
+    np.testing.assert_allclose(cv[:, :3], (ahead.position - behind.position) / (2 * h), atol=1e-7)
+    euler_rate = (rotations.euler_xyz(ahead.rotation) - rotations.euler_xyz(behind.rotation)) / (2 * h)
+    np.testing.assert_allclose(cv[:, 3:], euler_rate, atol=1e-6)
+
+
+# One-step integrator ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("overrides", [(), ("action_space.c=0.4",)])
+@pytest.mark.parametrize("name", ONE_STEP)
+def test_one_step_integrator_starts_from_the_current_feedback(name, overrides):
+    sp = space(name, *overrides)
+    low, high = expected_limits(name, *overrides)
+    bound = expected_step_bound(name, *overrides)
+    np.testing.assert_allclose(sp.integrator.step_bound, bound, rtol=1e-12)
+    rng = np.random.default_rng(1)
+    fb0 = random_feedback(rng, 5)
+    sp.reset(fb0)
+    sp(rng.uniform(-1, 1, (5, sp.dim)), fb0)  # an earlier step must not matter
+    for _ in range(3):
+        fb = random_feedback(rng, 5)
+        a = rng.uniform(-1, 1, (5, sp.dim))
+        _, v_d = sp(a, fb)
+        v = sp.feedback(fb)
+        if name == "oi_delta_cp":
+            np.testing.assert_allclose(v_d[:, :3], np.clip(v[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12)
+            assert six_d_is_valid(v_d[:, 3:])
+            assert np.all(np.abs(v_d[:, 3:] - v[:, 3:]) <= bound[3:] + 1e-12)
+        else:
+            np.testing.assert_allclose(v_d, np.clip(v + a * bound, low, high), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["oi_delta_jp", "oi_delta_jv", "oi_delta_cv"])
+def test_one_step_integrator_clips_to_the_limits(name):
+    sp = space(name)
+    low, high = expected_limits(name)
+    rng = np.random.default_rng(2)
+    if name == "oi_delta_jp":  # at the joint limits, pushing outwards
+        fb = feedback(np.stack([JOINT.q_max - 1e-3, JOINT.q_min + 1e-3]))
+    elif name == "oi_delta_jv":  # faster than the space's velocity limit
+        fb = feedback(np.stack([Q_DEFAULT, Q_DEFAULT]), np.stack([0.99 * high, 0.99 * low]))
+    else:  # fast joint motion: a twist beyond the Cartesian limits
+        fb = feedback(np.stack([Q_DEFAULT, Q_DEFAULT]), np.stack([np.full(7, 2.0), np.full(7, -2.0)]))
+    sp.reset(fb)
+    a = np.stack([np.ones(sp.dim), -np.ones(sp.dim)])
+    _, v_d = sp(a, fb)
+    unclipped = sp.feedback(fb) + a * expected_step_bound(name)
+    assert np.any(unclipped > high) and np.any(unclipped < low)  # the case exercises the clip
+    np.testing.assert_allclose(v_d, np.clip(unclipped, low, high), rtol=0, atol=1e-12)
+    if name != "oi_delta_cv":
+        np.testing.assert_allclose(v_d[0], high, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(v_d[1], low, rtol=0, atol=1e-12)
+    del rng
+
+
+def test_one_step_cp_clips_the_position_into_the_box():
+    sp = space("oi_delta_cp")
+    low, high = expected_limits("oi_delta_cp")
+    q = Q_DEFAULT.copy()
+    q[1] -= 0.6  # arm lifted and pulled back: the end effector is behind the box's x_min = 0.2
+    fb = feedback(q)
+    assert fb.ee.position[0, 0] < low[0] - expected_step_bound("oi_delta_cp")[0]
+    sp.reset(fb)
+    _, v_d = sp(np.zeros((1, 9)), fb)
+    assert v_d[0, 0] == low[0]
+    assert np.all(v_d[0, :3] >= low[:3]) and np.all(v_d[0, :3] <= high[:3])
+
+
+# Multi-step integrator -------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", MULTI_STEP)
+def test_multi_step_integrator_starts_from_the_previous_target(name):
+    sp = space(name, "action_space.c=0.7")
+    low, high = expected_limits(name, "action_space.c=0.7")
+    bound = expected_step_bound(name, "action_space.c=0.7")
+    np.testing.assert_allclose(sp.integrator.step_bound, bound, rtol=1e-12)
+    rng = np.random.default_rng(4)
+    fb0 = random_feedback(rng, 4)
+    sp.reset(fb0)
+    previous = sp.feedback(fb0)
+    for _ in range(4):
+        fb = random_feedback(rng, 4)  # a different feedback every step: the target ignores it
+        a = rng.uniform(-1, 1, (4, sp.dim))
+        if name == "mi_delta_cp":
+            a[:2, 3:] = 0.0  # worlds 0, 1: rotation target held exactly
+        _, v_d = sp(a, fb)
+        if name == "mi_delta_cp":
+            np.testing.assert_allclose(v_d[:, :3], np.clip(previous[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12)
+            np.testing.assert_allclose(v_d[:2, 3:], previous[:2, 3:], atol=1e-12)
+            assert six_d_is_valid(v_d[:, 3:])
+            assert np.all(np.abs(v_d[:, 3:] - previous[:, 3:]) <= bound[3:] + 1e-12)
+            assert np.all(np.abs(v_d[2:, 3:] - previous[2:, 3:]).max(axis=1) > 0.1 * bound[3])
+        else:
+            np.testing.assert_allclose(v_d, np.clip(previous + a * bound, low, high), rtol=0, atol=1e-12)
+        previous = v_d.copy()
+
+
+@pytest.mark.parametrize("name", MULTI_STEP)
+def test_multi_step_integrator_accumulates_up_to_the_limits_and_no_further(name):
+    sp = space(name)
+    low, high = expected_limits(name)
+    fb = feedback(np.stack([Q_DEFAULT, Q_DEFAULT]))
+    sp.reset(fb)
+    a = np.stack([np.ones(sp.dim), -np.ones(sp.dim)])
+    n = 3 if name == "mi_delta_cp" else None
+    for _ in range(400):
+        _, v_d = sp(a, fb)
+        assert np.all(v_d[:, :n] <= high[:n] + 1e-12) and np.all(v_d[:, :n] >= low[:n] - 1e-12)
+    np.testing.assert_allclose(v_d[0, :n], high[:n], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v_d[1, :n], low[:n], rtol=0, atol=1e-12)
+    if name == "mi_delta_cp":
+        assert six_d_is_valid(v_d[:, 3:])
+
+
+@st.composite
+def _action_sequences(draw, dim):
+    n = draw(st.integers(1, 3))
+    steps = draw(st.integers(1, 12))
+    actions = draw(arrays(np.float64, (steps, n, dim), elements=st.floats(-1.0, 1.0, allow_nan=False)))
+    return actions, draw(st.integers(0, 2**32 - 1))
+
+
+@pytest.mark.parametrize("name", DELTA_SPACES)
+def test_a_delta_target_moves_at_most_c_rate_bound_dt_per_step(name):
+    sp = space(name, "action_space.c=0.8")
+    low, high = expected_limits(name, "action_space.c=0.8")
+    bound = expected_step_bound(name, "action_space.c=0.8")
+    multi = name.startswith("mi_")
+
+    @PROPERTY
+    @given(_action_sequences(sp.dim))
+    def check(case):
+        actions, seed = case
+        rng = np.random.default_rng(seed)
+        n = actions.shape[1]
+        fb = random_feedback(rng, n)
+        sp.reset(fb)
+        reference = sp.feedback(fb)
+        for a in actions:
+            if not multi:
+                fb = random_feedback(rng, n)
+                reference = sp.feedback(fb)
+            assert np.all(reference >= low) and np.all(reference <= high)  # the reference is feasible
+            if multi:
+                fb = random_feedback(rng, n)  # the multi-step target must not follow the feedback
+            _, v_d = sp(a, fb)
+            assert np.all(np.abs(v_d - reference) <= bound * (1 + 1e-9) + 1e-12), np.abs(v_d - reference) / bound
+            assert np.all(v_d >= low - 1e-12) and np.all(v_d <= high + 1e-12)
+            if name.endswith("cp"):
+                assert six_d_is_valid(v_d[:, 3:])
+            if multi:
+                reference = v_d.copy()
+
+    check()
+
+
+# Reset -------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", MULTI_STEP)
+def test_multi_step_reset_sets_the_target_to_the_feedback(name):
+    sp = space(name)
+    rng = np.random.default_rng(5)
+    fb0, fb1 = random_feedback(rng, 3), random_feedback(rng, 3)
+    sp.reset(fb0)
+    for _ in range(5):
+        sp(rng.uniform(-1, 1, (3, sp.dim)), fb0)
+    sp.reset(fb1)
+    _, v_d = sp(np.zeros((3, sp.dim)), fb0)  # a = 0 holds the target, which reset set to v(fb1)
+    np.testing.assert_allclose(v_d, sp.feedback(fb1), rtol=0, atol=1e-12)
+    assert not np.allclose(v_d, sp.feedback(fb0))
+
+
+@pytest.mark.parametrize("name", MULTI_STEP)
+def test_masked_reset_only_touches_the_masked_worlds(name):
+    sp = space(name)
+    rng = np.random.default_rng(6)
+    fb0, fb1 = random_feedback(rng, 3), random_feedback(rng, 3)
+    sp.reset(fb0)
+    for _ in range(5):
+        _, v_d = sp(rng.uniform(-1, 1, (3, sp.dim)), fb0)
+    before = v_d.copy()
+    sp.reset(fb1, np.array([False, True, False]))
+    # The target returned by the last step is the caller's (trajectory records): reset must not write into it.
+    np.testing.assert_array_equal(v_d, before)
+    _, held = sp(np.zeros((3, sp.dim)), fb0)
+    np.testing.assert_allclose(held[[0, 2]], before[[0, 2]], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(held[1], sp.feedback(fb1)[1], rtol=0, atol=1e-12)
+    assert not np.allclose(held[1], before[1])
+
+
+def test_reset_with_a_new_world_count_reallocates():
+    sp = space("mi_delta_jv")
+    rng = np.random.default_rng(7)
+    sp.reset(random_feedback(rng, 2, speed=0.5))
+    fb = random_feedback(rng, 5, speed=0.5)
+    sp.reset(fb, np.array([True, False, True, False, True]))
+    assert sp.integrator.previous.shape == (5, 7)
+
+
+def test_action_space_refuses_non_positive_c():
+    for c in (0.0, -1.0):
+        with pytest.raises(ValueError, match="c must be > 0"):
+            ActionSpace(JointVelocity(), MultiStepIntegrator, c=c)
+
+
+# Joint targets at the controller rate --------------------------------------------------------------------
+def test_jv_integrates_q_d_at_the_controller_rate():
+    sp = space("jv")
+    q0 = np.stack([Q_DEFAULT, Q_DEFAULT + 0.1])
+    fb = feedback(q0)
+    sp.reset(fb)
+    targets = JointTargets(2)
+    targets.reset(q0, np.ones(2, bool))
+    a = np.stack([np.full(7, 0.5), np.full(7, -1.0)])
+    command, v_d = sp(a, fb)
+    assert command.mode == "velocity"
+    np.testing.assert_allclose(command.value, v_d)
+    dt = 1 / 120
+    q_d, dq_d, tau_ff = targets.ticks(command, 2, dt)
+    # tick k (1-based) of the step: q_d = q0 + k dt dq_d
+    np.testing.assert_allclose(q_d[:, 0], q0 + dt * v_d, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(q_d[:, 1], q0 + 2 * dt * v_d, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(dq_d, np.repeat(v_d[:, None], 2, axis=1))
+    np.testing.assert_array_equal(tau_ff, 0.0)
+    # The next step continues from the last tick (1 kHz: 17 ticks, then 16).
+    q_d2, _, _ = targets.ticks(JointCommand("velocity", -v_d), 17, 0.001)
+    np.testing.assert_allclose(q_d2[:, -1], q0 + 2 * dt * v_d - 17 * 0.001 * v_d, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(targets.q_d, q_d2[:, -1], rtol=0, atol=0)
+
+
+def test_jp_differentiates_q_d_at_the_controller_rate():
+    sp = space("jp")
+    q0 = np.stack([Q_DEFAULT, Q_DEFAULT - 0.2])
+    fb = feedback(q0)
+    sp.reset(fb)
+    targets = JointTargets(2)
+    targets.reset(q0, np.ones(2, bool))
+    a = np.stack([np.zeros(7), np.full(7, 0.1)])
+    command, v_d = sp(a, fb)
+    assert command.mode == "position"
+    np.testing.assert_allclose(v_d, (JOINT.q_min + JOINT.q_max) / 2 + np.stack([np.zeros(7), 0.05 * (JOINT.q_max - JOINT.q_min)]))
+    dt = 0.001
+    q_d, dq_d, _ = targets.ticks(command, 16, dt)
+    np.testing.assert_array_equal(q_d, np.repeat(v_d[:, None], 16, axis=1))
+    # First-order difference of consecutive ticks: the jump shows up in the first tick only.
+    np.testing.assert_allclose(dq_d[:, 0], (v_d - q0) / dt, rtol=1e-12)
+    np.testing.assert_array_equal(dq_d[:, 1:], 0.0)
+    _, dq_d2, _ = targets.ticks(command, 17, dt)  # the same target again: no motion asked
+    np.testing.assert_array_equal(dq_d2, 0.0)
+
+
+def test_jt_passes_the_torque_and_holds_q_d():
+    sp = space("jt")
+    q0 = np.stack([Q_DEFAULT])
+    fb = feedback(q0)
+    sp.reset(fb)
+    targets = JointTargets(1)
+    targets.reset(q0, np.ones(1, bool))
+    command, v_d = sp(np.full((1, 7), 1.0), fb)
+    assert command.mode == "torque"
+    np.testing.assert_allclose(v_d[0], 0.5 * JOINT.tau_max)  # torque_fraction 0.5
+    q_d, dq_d, tau_ff = targets.ticks(command, 2, 1 / 120)
+    np.testing.assert_array_equal(q_d, np.repeat(q0[:, None], 2, axis=1))
+    np.testing.assert_array_equal(dq_d, 0.0)
+    np.testing.assert_array_equal(tau_ff, np.repeat(v_d[:, None], 2, axis=1))
+
+
+def test_joint_targets_masked_reset_and_unknown_mode():
+    targets = JointTargets(3)
+    targets.q_d[:] = 1.0
+    targets.reset(np.full((3, 7), 2.0), np.array([False, True, False]))
+    np.testing.assert_array_equal(targets.q_d[[0, 2]], 1.0)
+    np.testing.assert_array_equal(targets.q_d[1], 2.0)
+    with pytest.raises(ValueError, match="unknown command mode 'acceleration'; valid: position, velocity, torque"):
+        targets.ticks(JointCommand("acceleration", np.zeros((3, 7))), 2, 0.01)
+
+
+# CV / CP: inverse kinematics ----------------------------------------------------------------------------
+def _twist_of(fb: Feedback, dq: np.ndarray) -> np.ndarray:
+    return np.einsum("nij,nj->ni", fb.ee.jacobian, dq)
+
+
+def test_cv_realises_the_asked_twist():
+    """J dq_d = (v, E(euler) euler_rate) when feasible; with a negligible IK damping, to 1e-8."""
+    sp = space("cv", "controller.ik_damping=1e-7")
+    rng = np.random.default_rng(8)
+    fb = random_feedback(rng, 8)  # q != q_def: the null-space pull is active
+    sp.reset(fb)
+    a = rng.uniform(-0.05, 0.05, (8, 6))
+    command, v_d = sp(a, fb)
+    np.testing.assert_allclose(v_d, a * expected_limits("cv")[1])
+    assert np.all(np.abs(command.value) < 0.5 * JOINT.dq_max)  # feasible: no velocity scaling
+    twist = _twist_of(fb, command.value)
+    omega = np.einsum("nij,nj->ni", rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+    np.testing.assert_allclose(twist[:, :3], v_d[:, :3], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(twist[:, 3:], omega, rtol=0, atol=1e-8)
+    # And the CV feedback of that joint velocity is the target again.
+    np.testing.assert_allclose(sp.feedback(Feedback(fb.q, command.value, fb.tau, fb.ee)), v_d, rtol=0, atol=1e-8)
+
+
+def test_cv_with_the_configured_damping_is_accurate_to_the_damping_bound():
+    sp = space("cv")
+    damping = _config("cv").controller.ik_damping
+    rng = np.random.default_rng(9)
+    fb = random_feedback(rng, 8)
+    sp.reset(fb)
+    command, v_d = sp(rng.uniform(-0.05, 0.05, (8, 6)), fb)
+    omega = np.einsum("nij,nj->ni", rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+    asked = np.concatenate([v_d[:, :3], omega], axis=1)
+    pull = _twist_of(fb, Q_DEFAULT - fb.q) * _config("cv").controller.nullspace_gain
+    # Damped least squares shrinks the component along singular value s by d^2 / (s^2 + d^2).
+    sigma_min = np.linalg.svd(fb.ee.jacobian, compute_uv=False)[:, -1]
+    shrink = damping**2 / (sigma_min**2 + damping**2)
+    error = np.linalg.norm(_twist_of(fb, command.value) - asked, axis=1)
+    assert np.all(error <= shrink * (np.linalg.norm(asked, axis=1) + np.linalg.norm(pull, axis=1)) + 1e-12)
+    assert np.all(error < 0.1 * np.linalg.norm(asked, axis=1))
+
+
+def test_nullspace_pull_does_not_change_the_task_space_velocity():
+    rng = np.random.default_rng(10)
+    fb = random_feedback(rng, 8)
+    a = rng.uniform(-0.05, 0.05, (8, 6))
+    commands = {}
+    for gain in (0.0, 1.0):
+        sp = space("cv", "controller.ik_damping=1e-7", f"controller.nullspace_gain={gain}")
+        sp.reset(fb)
+        commands[gain] = sp(a, fb)[0].value
+    difference = commands[1.0] - commands[0.0]
+    assert np.all(np.linalg.norm(difference, axis=1) > 1e-3)  # the pull does act in joint space...
+    assert np.all(np.sum(difference * (Q_DEFAULT - fb.q), axis=1) > 0)  # ...towards q_def...
+    np.testing.assert_allclose(_twist_of(fb, difference), 0.0, atol=1e-8)  # ...and not in task space
+
+
+def test_infeasible_twist_is_scaled_uniformly_keeping_its_direction():
+    sp = space("cv", "controller.ik_damping=1e-7", "controller.nullspace_gain=0")
+    fb = feedback(np.stack([Q_DEFAULT, Q_DEFAULT]))
+    sp.reset(fb)
+    command, v_d = sp(np.array([np.ones(6), [1, -1, 0.5, 0, 0, 0]]), fb)
+    dq_limit = 0.5 * JOINT.dq_max
+    ratio = np.abs(command.value) / dq_limit
+    np.testing.assert_allclose(ratio.max(axis=1), 1.0, rtol=1e-12)  # at the limit, not beyond
+    omega = np.einsum("nij,nj->ni", rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+    asked = np.concatenate([v_d[:, :3], omega], axis=1)
+    realised = _twist_of(fb, command.value)
+    scale = np.linalg.norm(realised, axis=1) / np.linalg.norm(asked, axis=1)
+    assert np.all(scale < 1.0)
+    np.testing.assert_allclose(realised, scale[:, None] * asked, atol=1e-8)
+
+
+def test_cp_commands_the_pose_error_times_the_gain():
+    sp = space("cp", "controller.ik_damping=1e-7")
+    gain = _config("cp").action_space.pose_gain
+    rng = np.random.default_rng(11)
+    fb = random_feedback(rng, 4)
+    sp.reset(fb)
+    offsets = rng.uniform(-0.01, 0.01, (4, 3))
+    rotvecs = rng.uniform(-0.02, 0.02, (4, 3))
+    targets = []
+    for i in range(4):
+        rotation_d = rodrigues(rotvecs[i]) @ fb.ee.rotation[i]  # a small world-frame turn
+        targets.append(np.r_[fb.ee.position[i] + offsets[i], rotation_d[:, 0], rotation_d[:, 1]])
+    low, high = expected_limits("cp")
+    a = 2 * (np.array(targets) - low) / (high - low) - 1  # s^-1
+    command, v_d = sp(a, fb)
+    np.testing.assert_allclose(v_d, targets, atol=1e-12)
+    twist = _twist_of(fb, command.value)
+    np.testing.assert_allclose(twist[:, :3], gain * offsets, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(twist[:, 3:], gain * rotvecs, rtol=0, atol=1e-8)
+
+
+def test_cp_clips_the_commanded_twist_to_the_velocity_limits():
+    sp = space("cp", "controller.ik_damping=1e-7", "controller.nullspace_gain=0")
+    fb = feedback(Q_DEFAULT)
+    sp.reset(fb)
+    low, high = expected_limits("cp")
+    target = np.r_[fb.ee.position[0] + [0.3, 0.0, 0.0], fb.ee.rotation[0][:, 0], fb.ee.rotation[0][:, 1]]
+    command, _ = sp((2 * (target - low) / (high - low) - 1)[None], fb)
+    realised = _twist_of(fb, command.value)[0]
+    # K_p * 0.3 m = 1.5 m/s > 0.5 * 1.7 m/s: clipped to 0.85 m/s along x (if the joints allow it, less otherwise).
+    assert 0 < realised[0] <= 0.85 + 1e-9
+    np.testing.assert_allclose(realised[1:], 0.0, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ACTION_SPACE_NAMES)
+def test_the_hold_action_commands_no_motion_at_q_def(name):
+    """The actions the stability test uses: a = 0, or s^-1 of the current pose for jp and cp."""
+    sp = space(name)
+    fb = feedback(Q_DEFAULT)
+    sp.reset(fb)
+    if name in ("jp", "cp"):
+        low, high = sp.limits()
+        a = 2 * (sp.feedback(fb) - low) / (high - low) - 1
+    else:
+        a = np.zeros((1, sp.dim))
+    command, _ = sp(a, fb)
+    expected = {"position": Q_DEFAULT, "velocity": 0.0, "torque": 0.0}[command.mode]
+    np.testing.assert_allclose(command.value[0], expected, rtol=0, atol=1e-12)
+
+
+# Rotation helpers -------------------------------------------------------------------------------------
+_angle = st.floats(-np.pi + 1e-3, np.pi - 1e-3, allow_nan=False)
+_quaternion = arrays(np.float64, 4, elements=st.floats(-1, 1, allow_nan=False)).filter(lambda v: np.linalg.norm(v) > 0.1)
+_rotvec = arrays(np.float64, 3, elements=st.floats(-1.8, 1.8, allow_nan=False))
+
+
+@PROPERTY
+@given(_angle, st.floats(-np.pi / 2 + 1e-2, np.pi / 2 - 1e-2), _angle)
+def test_euler_round_trip(roll, pitch, yaw):
+    euler = np.array([roll, pitch, yaw])
+    rotation = rotations.rotation_xyz(euler)
+    # Intrinsic XYZ: R = Rx(roll) Ry(pitch) Rz(yaw), written out independently.
+    np.testing.assert_allclose(rotation, elementary(0, roll) @ elementary(1, pitch) @ elementary(2, yaw), atol=1e-12)
+    np.testing.assert_allclose(rotations.euler_xyz(rotation), euler, atol=1e-9)
+
+
+@PROPERTY
+@given(_quaternion)
+def test_rotation_from_euler_of_any_rotation(quat):
+    rotation = quaternion_matrix(quat)
+    np.testing.assert_allclose(rotations.rotation_xyz(rotations.euler_xyz(rotation)), rotation, atol=1e-7)
+
+
+@PROPERTY
+@given(_angle, st.floats(-1.4, 1.4), _angle, arrays(np.float64, 3, elements=st.floats(-2, 2, allow_nan=False)))
+def test_euler_rate_matrix_maps_euler_rates_to_world_angular_velocity(roll, pitch, yaw, rates):
+    euler, h = np.array([roll, pitch, yaw]), 1e-6
+    ahead, behind = rotations.rotation_xyz(euler + h * rates), rotations.rotation_xyz(euler - h * rates)
+    skew = (ahead - behind) / (2 * h) @ rotations.rotation_xyz(euler).T  # dR/dt R^T = [omega]x
+    omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+    np.testing.assert_allclose(rotations.euler_rate_matrix(euler) @ rates, omega, atol=1e-6)
+
+
+@PROPERTY
+@given(_quaternion)
+def test_6d_round_trip(quat):
+    rotation = quaternion_matrix(quat)
+    x6 = rotations.to_6d(rotation)
+    np.testing.assert_array_equal(x6, np.r_[rotation[:, 0], rotation[:, 1]])
+    np.testing.assert_allclose(rotations.from_6d(x6), rotation, atol=1e-12)
+
+
+@PROPERTY
+@given(arrays(np.float64, 6, elements=st.floats(-1, 1, allow_nan=False)))
+def test_from_6d_is_a_projection_onto_rotations(x6):
+    rotation = rotations.from_6d(x6)
+    assert np.all(np.isfinite(rotation))  # degenerate inputs (zero, parallel) fall back, never NaN
+    np.testing.assert_allclose(rotation.T @ rotation, np.eye(3), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(rotation), 1.0, atol=1e-9)
+    np.testing.assert_allclose(rotations.from_6d(rotations.to_6d(rotation)), rotation, atol=1e-9)
+    if np.linalg.norm(x6[:3]) > 1e-6:  # Gram-Schmidt keeps the first vector's direction
+        np.testing.assert_allclose(rotation[:, 0], x6[:3] / np.linalg.norm(x6[:3]), atol=1e-9)
+
+
+def test_from_6d_degenerate_inputs():
+    for x6 in (np.zeros(6), np.r_[1.0, 0, 0, 2.0, 0, 0], np.r_[0, 0, 1.0, 0, 0, -3.0]):
+        rotation = rotations.from_6d(x6)
+        np.testing.assert_allclose(rotation.T @ rotation, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(rotation), 1.0, atol=1e-12)
+
+
+@PROPERTY
+@given(_rotvec)
+def test_log_and_exp_round_trip(rotvec):
+    rotation = rodrigues(rotvec)
+    np.testing.assert_allclose(rotations.exp_map(rotvec), rotation, atol=1e-12)
+    np.testing.assert_allclose(rotations.log_map(rotation), rotvec, atol=1e-9)
+    np.testing.assert_allclose(rotations.exp_map(rotations.log_map(rotation)), rotation, atol=1e-9)
+
+
+def test_log_map_near_pi():
+    for axis in (np.array([1.0, 0, 0]), np.array([0, 1.0, 1.0]) / np.sqrt(2), np.array([1.0, -2.0, 0.5]) / np.sqrt(5.25)):
+        for angle in (np.pi - 1e-6, np.pi):
+            rotvec = rotations.log_map(rodrigues(angle * axis))
+            np.testing.assert_allclose(np.linalg.norm(rotvec), angle, atol=1e-7)
+            np.testing.assert_allclose(rodrigues(rotvec), rodrigues(angle * axis), atol=1e-7)

@@ -1,0 +1,177 @@
+"""Config composition and validation: every option of every group, complete action-space files, clear errors."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+
+from pipeline.compose import CONF_DIR, DEFAULT_GROUPS, compose_config, load_config, normalize_overrides
+from pipeline.config import ActionSpaceConfig, Config, ConfigError, validate
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTEGRATORS
+
+GROUPS = sorted(p.name for p in Path(CONF_DIR).iterdir() if p.is_dir())
+OPTIONS = [(group, f.stem) for group in GROUPS for f in sorted((Path(CONF_DIR) / group).glob("*.yaml"))]
+# Values an option leaves for the user to give on the command line (YAML `???`).
+REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"]}
+
+
+def _override(group: str, option: str) -> str:
+    return f"{group}={option}" if group in DEFAULT_GROUPS else f"+{group}={option}"
+
+
+def test_the_config_groups_are_all_found():
+    assert {"action_space", "task", "controller", "sim", "dr", "real", "tracking"} <= set(GROUPS)
+    assert len([o for g, o in OPTIONS if g == "action_space"]) == 13
+    assert sorted(o for g, o in OPTIONS if g == "task") == ["push", "reach"]
+
+
+@pytest.mark.parametrize("group,option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_option_of_every_group_composes_and_validates(group, option):
+    overrides = [_override(group, option), *REQUIRED.get((group, option), [])]
+    cfg = load_config(overrides)
+    assert isinstance(cfg, Config)
+    # The composed group holds the option's values (those it does not leave to the command line).
+    values = OmegaConf.to_container(OmegaConf.load(Path(CONF_DIR) / group / f"{option}.yaml"))
+    _assert_holds(OmegaConf.to_container(OmegaConf.structured(cfg))[group], values, group)
+
+
+def _assert_holds(composed: dict, values: dict, where: str) -> None:
+    for key, value in values.items():
+        if isinstance(value, dict):
+            _assert_holds(composed[key], value, f"{where}.{key}")
+        elif value != "???":
+            assert composed[key] == value, f"{where}.{key}: {composed[key]!r} != {value!r}"
+
+
+@pytest.mark.parametrize("path", sorted((Path(CONF_DIR) / "action_space").glob("*.yaml")), ids=lambda p: p.stem)
+def test_action_space_files_are_complete(path):
+    values = OmegaConf.to_container(OmegaConf.load(path))
+    fields = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
+    assert set(values) == fields, f"missing {fields - set(values)}, unknown {set(values) - fields}"
+    assert values["name"] == path.stem
+    assert values["base"] in BASE_SPACES and values["integrator"] in INTEGRATORS
+    assert INTEGRATORS[values["integrator"]].prefix + values["base"] == path.stem
+
+
+def test_action_space_files_are_the_thirteen_spaces():
+    assert sorted(p.stem for p in (Path(CONF_DIR) / "action_space").glob("*.yaml")) == sorted(ACTION_SPACE_NAMES)
+
+
+# Errors name the bad value and what would be valid ------------------------------------------------
+def test_unknown_action_space_lists_the_choices():
+    with pytest.raises(HydraException, match=r"(?s)action_space/warp.*Available options.*mi_delta_cp.*oi_delta_jv"):
+        load_config(["action_space=warp"])
+    with pytest.raises(HydraException, match=r"(?s)action_space/warp.*Available options.*jv"):
+        load_config(["+action_space=warp"])
+
+
+def test_unknown_task_lists_the_choices():
+    with pytest.raises(HydraException, match=r"(?s)task/stack.*Available options.*push.*reach"):
+        load_config(["task=stack"])
+
+
+def test_unknown_names_inside_a_group_fail_at_validation():
+    with pytest.raises(ConfigError, match=r"action_space.name='warp' is unknown; valid: jp, jv, cp, cv, jt, oi_delta_jp"):
+        load_config(["action_space.name=warp"])
+    with pytest.raises(ConfigError, match=r"action_space.base='jerk' is unknown; valid: jt, jp, jv, cp, cv"):
+        load_config(["action_space.base=jerk"])
+    with pytest.raises(ConfigError, match=r"action_space.integrator='rk4' is unknown; valid: none, one_step, multi_step"):
+        load_config(["action_space.integrator=rk4"])
+    with pytest.raises(ConfigError, match=r"action_space.name='jv' does not match base='jp'"):
+        load_config(["action_space.base=jp"])
+    with pytest.raises(ConfigError, match=r"task.name='stack' is unknown; valid: reach, push"):
+        load_config(["task.name=stack"])
+
+
+@pytest.mark.parametrize("key", ["stiffness", "damping"])
+def test_negative_gains_fail(key):
+    bad = "[600,600,-5,600,250,150,50]"
+    with pytest.raises(ConfigError, match=rf"controller.{key} must be >= 0, got \[600.0, 600.0, -5.0.*\(bad: \[-5.0\]\)"):
+        load_config([f"controller.{key}={bad}"])
+    with pytest.raises(ConfigError, match=rf"controller.{key} must have 7 values, got 2"):
+        load_config([f"controller.{key}=[1,2]"])
+
+
+@pytest.mark.parametrize("c", ["0", "-0.5"])
+def test_non_positive_c_fails(c):
+    with pytest.raises(ConfigError, match=rf"action_space.c={float(c)} must be > 0"):
+        load_config(["action_space=mi_delta_jv", f"action_space.c={c}"])
+
+
+@pytest.mark.parametrize("fraction", ["0", "-0.1", "1.01", "2"])
+def test_velocity_fraction_outside_0_1_fails(fraction):
+    with pytest.raises(ConfigError, match=rf"action_space.velocity_fraction={float(fraction)} must be in \(0, 1\]"):
+        load_config(["action_space=cv", f"action_space.velocity_fraction={fraction}"])
+
+
+def test_velocity_fraction_of_exactly_one_is_valid():
+    assert load_config(["action_space.velocity_fraction=1"]).action_space.velocity_fraction == 1.0
+
+
+@pytest.mark.parametrize("override,message", [
+    ("action_space.torque_fraction=1.5", r"action_space.torque_fraction=1.5 must be in \(0, 1\]"),
+    ("action_space.pose_gain=0", r"action_space.pose_gain=0.0 must be > 0"),
+    ("controller.ik_damping=0", r"controller.ik_damping=0.0 must be > 0"),
+    ("controller.nullspace_gain=-1", r"controller.nullspace_gain=-1.0 must be >= 0"),
+    ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
+    ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
+    ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
+    ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, metrics"),
+    ("action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
+    ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
+    ("action_space.c=fast", r"invalid config: .*c"),
+])
+def test_other_invalid_values_fail_naming_the_value(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config([override])
+
+
+def test_log_backend_needs_a_log_path():
+    with pytest.raises(ConfigError, match=r"real.log_path=None must name a trajectory Parquet file when real.backend='log'"):
+        load_config(["real=log"])
+    assert load_config(["real=log", "real.log_path=run.parquet"]).real.log_path == "run.parquet"
+
+
+def test_unknown_keys_fail():
+    with pytest.raises(HydraException, match="velocity_frac"):  # on the command line: Hydra's struct mode
+        load_config(["action_space.velocity_frac=0.5"])
+    plain = OmegaConf.create(OmegaConf.to_container(compose_config()))  # e.g. a hand-edited config.yaml
+    plain.action_space.velocity_frac = 0.5
+    with pytest.raises(ConfigError, match="velocity_frac"):
+        validate(plain)
+    del plain.action_space["velocity_frac"]
+    assert validate(plain) == load_config()
+
+
+# `+action_space=X` and `action_space=X` --------------------------------------------------------------
+def test_normalize_overrides():
+    assert normalize_overrides(["+action_space=jp", "+task=push", "action_space=cv", "seed=3"]) == [
+        "action_space=jp", "task=push", "action_space=cv", "seed=3"]
+    # Groups that the defaults list does not set, and `++` overrides, keep their prefix.
+    assert normalize_overrides(["+sweep=paper", "++seed=2", "+extra.key=1"]) == ["+sweep=paper", "++seed=2", "+extra.key=1"]
+
+
+@pytest.mark.parametrize("space", ["oi_delta_jv", "cp"])
+def test_both_override_forms_give_the_same_config(space):
+    plus = load_config([f"+action_space={space}", "task=push", "seed=3"])
+    plain = load_config([f"action_space={space}", "+task=push", "seed=3"])
+    assert plus == plain
+    assert plus.action_space.name == space and plus.task.name == "push" and plus.seed == 3
+
+
+def test_hydra_alone_refuses_plus_on_a_defaults_group():
+    """What normalize_overrides is for: without it `+action_space=X` is an error."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        with pytest.raises(HydraException, match="action_space"):
+            compose(config_name="config", overrides=["+action_space=jp"])
+
+
+def test_defaults():
+    cfg = load_config()
+    assert (cfg.task.name, cfg.action_space.name, cfg.seed) == ("reach", "jv", 0)
+    assert (cfg.sim.physics_hz, cfg.sim.policy_hz) == (120, 60)
+    assert cfg.real.backend == "twin" and cfg.real.twin["physics_hz"] == 1000
