@@ -28,6 +28,10 @@ eval:
   video_episodes: 2
   video_fps: 30
 
+report:
+  out_dir: ${paths.root}/report
+  robustness_glob: ${paths.root}/velocity_limits/*/runs   # the velocity-limit sweep's run roots
+
 paths:
   root: outputs
   run_dir: ${paths.root}/runs/${task.name}/${action_space.name}/seed${seed}
@@ -36,6 +40,8 @@ hydra:
   callbacks:
     mlflow_sweep:
       _target_: pipeline.callbacks.MlflowSweepCallback
+    study:
+      _target_: pipeline.callbacks.StudyCallback
   launcher:
     n_jobs: 2             # parallel jobs of a multirun (each uses sim.n_threads + train.torch_threads threads)
   run:

@@ -43,6 +43,10 @@ def run_stages(dcfg: DictConfig, names: list[str] | None = None) -> Path:
         raise ConfigError(f"unknown stages {bad}; valid: {', '.join(stage_registry.ORDER)}")
     run_dir = Path(cfg.paths.run_dir)
     save_config(dcfg, run_dir)
+    if _is_multirun():
+        from pipeline.callbacks import record_job
+
+        record_job(run_dir)
     with Tracker(cfg, run_dir) as tracker:
         for name in names:
             log.info("stage %s -> %s", name, run_dir)

@@ -148,7 +148,21 @@ class EvalConfig:
 class RealConfig:
     backend: str = MISSING
     log_path: Optional[str] = None
+    # The paper's protocol: of the seeds `select_seeds` of a (task, action space), only the best
+    # `select_top_k` by final training reward go to the real robot. null: every seed goes.
+    select_top_k: Optional[int] = None
+    select_seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     twin: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SweepConfig:
+    name: str = "none"
+    # After a multirun: real evaluation of the selected seeds, replay and metrics for every run, then
+    # the report (pipeline.callbacks.StudyCallback).
+    finish: bool = False
+    finish_stages: list[str] = field(default_factory=lambda: ["eval_real", "replay", "metrics"])
+    report: bool = False
 
 
 @dataclass
@@ -178,7 +192,8 @@ class Config:
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = MISSING
     stages: list[str] = MISSING
-    sweep: dict[str, Any] = field(default_factory=dict)
+    sweep: SweepConfig = field(default_factory=SweepConfig)
+    report: dict[str, Any] = field(default_factory=dict)
 
 
 def _check(cfg: Config) -> None:
@@ -229,7 +244,10 @@ def _check(cfg: Config) -> None:
     # conf/real/log.yaml marks log_path mandatory (???), but merging into the schema's default (None) drops that.
     _require(cfg.real.backend != "log" or bool(cfg.real.log_path),
              f"real.log_path={cfg.real.log_path!r} must name a trajectory Parquet file when real.backend='log'")
-    bad = [stage for stage in cfg.stages if stage not in STAGES]
+    k = cfg.real.select_top_k
+    _require(k is None or 1 <= k <= len(cfg.real.select_seeds),
+             f"real.select_top_k={k} must be null or between 1 and the number of real.select_seeds ({len(cfg.real.select_seeds)})")
+    bad = [stage for stage in list(cfg.stages) + list(cfg.sweep.finish_stages) if stage not in STAGES]
     _require(not bad, f"stages={list(cfg.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
 
 

@@ -2,6 +2,8 @@
 # the training simulation in documented, seeded ways (DESIGN §4). See docs/real_robot.md.
 backend: twin
 log_path: null
+select_top_k: null          # the paper's sweep sets 3: only the best 3 of 5 seeds by final reward go to the robot
+select_seeds: [0, 1, 2, 3, 4]
 twin:
   physics_hz: 1000
   safety:

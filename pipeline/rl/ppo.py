@@ -95,6 +95,7 @@ class Progress:
         self.mode, self.total, self.every_s, self._last = mode, total_frames, every_s, 0.0
         self.start_time, self.start_frames = time.time(), initial_frames
         self.bar = None
+        self.er, self.success = float("nan"), float("nan")  # last known: not every batch ends an episode
         if mode == "bar":
             from tqdm import tqdm
 
@@ -102,6 +103,9 @@ class Progress:
 
     def update(self, frames: int, added: int, er: float, success: float, sr_grid: float) -> None:
         rate = (frames - self.start_frames) / max(time.time() - self.start_time, 1e-9)
+        if er == er:
+            self.er, self.success = er, success
+        er, success = self.er, self.success
         if self.bar is not None:
             self.bar.update(added)
             self.bar.set_postfix(ER=f"{er:.1f}", success=f"{success:.2f}", sr_grid=f"{sr_grid:.2f}", refresh=False)

@@ -1,31 +1,58 @@
-"""Stage `eval_real`: the policy on the real robot -> eval_real.parquet.
+"""Stage `eval_real`: the policy on the real robot -> eval_real.parquet (and selection.json).
 
 real.backend=twin runs the paper's protocol on the twin; real.backend=log takes trajectories that a
-physical robot recorded (any stack, the trajectory schema) from real.log_path.
+physical robot recorded (any stack, the trajectory schema) from real.log_path. With
+real.select_top_k set (the paper's sweep: 3), only the best k of real.select_seeds by final training
+reward are evaluated; the others get an empty table, so their real metrics are null.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import pandas as pd
+
+from pipeline import metrics
 from pipeline.config import Config
 from pipeline.envs.factory import make_twin_env
 from pipeline.evaluation import evaluate, load_policy
-from pipeline.trajectories import read_trajectories, write_trajectories
+from pipeline.trajectories import read_trajectories, required_columns, write_trajectories
 from pipeline.video import maybe_record_video
 
-OUTPUT = "eval_real.parquet"
+OUTPUT, SELECTION = "eval_real.parquet", "selection.json"
+
+
+def selection(cfg: Config, run_dir: Path) -> dict:
+    """Whether this seed is among the best real.select_top_k of its siblings by final reward."""
+    k = cfg.real.select_top_k
+    if k is None:
+        return {"selected": True, "top_k": None}
+    rewards = {}
+    for seed in cfg.real.select_seeds:
+        log = run_dir.parent / f"seed{seed}" / "train.csv"
+        if not log.exists():
+            raise FileNotFoundError(f"selecting the best {k} of seeds {list(cfg.real.select_seeds)} needs every seed trained; {log} is missing")
+        table = pd.read_csv(log).dropna(subset=["er_mean"])
+        rewards[seed] = metrics.er_final(table) if len(table) else float("-inf")
+    best = sorted(rewards, key=lambda s: (-rewards[s], s))[:k]
+    return {"selected": cfg.seed in best, "top_k": k, "best_seeds": best, "er_final_by_seed": rewards}
 
 
 def run(cfg: Config, run_dir: Path, tracker) -> None:
-    if cfg.real.backend == "log":
-        table = read_trajectories(cfg.real.log_path, task=cfg.task.name, action_dim=None)
+    chosen = selection(cfg, run_dir)
+    (run_dir / SELECTION).write_text(json.dumps(chosen, indent=2))
+    if not chosen["selected"]:
+        table = pd.DataFrame({column: pd.Series(dtype="float64") for column in required_columns(cfg.task.name)})
+    elif cfg.real.backend == "log":
+        table = read_trajectories(cfg.real.log_path, task=cfg.task.name)
     else:
         policy = load_policy(cfg, run_dir)
         env = make_twin_env(cfg, min(cfg.eval.n_envs, cfg.eval.episodes), seed=cfg.seed + 3)
         table = evaluate(cfg, env, policy)
         env.close()
     write_trajectories(table, run_dir / OUTPUT)
-    maybe_record_video(cfg, table, run_dir, "real", tracker)
+    if len(table):
+        maybe_record_video(cfg, table, run_dir, "real", tracker)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,12 @@ def _clean(value):
 def compute(run_dir: Path, v_min, v_max) -> dict:
     """Every metric of the run folder (pure in its files)."""
     run_dir = Path(run_dir)
-    read = lambda name: pd.read_parquet(run_dir / name) if (run_dir / name).exists() else None
+    def read(name):
+        # A missing file or an empty table (a seed not chosen for the real robot): no metrics from it.
+        path = run_dir / name
+        table = pd.read_parquet(path) if path.exists() else None
+        return table if table is not None and len(table) else None
+
     sim, real, replayed = read("eval_sim.parquet"), read("eval_real.parquet"), read("replay.parquet")
     train = pd.read_csv(run_dir / "train.csv") if (run_dir / "train.csv").exists() else None
     out: dict = {}

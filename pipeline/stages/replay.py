@@ -58,7 +58,8 @@ def replay(cfg: Config, real: pd.DataFrame) -> pd.DataFrame:
 
 def run(cfg: Config, run_dir: Path, tracker) -> None:
     real = read_trajectories(run_dir / INPUT, cfg.task.name)
-    write_trajectories(replay(cfg, real), run_dir / OUTPUT)
+    # A seed not chosen for the real robot has an empty table: its replay is empty too.
+    write_trajectories(replay(cfg, real) if len(real) else real.iloc[0:0], run_dir / OUTPUT)
 
 
 if __name__ == "__main__":

@@ -35,15 +35,21 @@ def test_every_option_of_every_group_composes_and_validates(group, option):
     cfg = load_config(overrides)
     assert isinstance(cfg, Config)
     # The composed group holds the option's values (those it does not leave to the command line).
-    values = OmegaConf.to_container(OmegaConf.load(Path(CONF_DIR) / group / f"{option}.yaml"))
-    _assert_holds(OmegaConf.to_container(OmegaConf.structured(cfg))[group], values, group)
+    path = Path(CONF_DIR) / group / f"{option}.yaml"
+    values = OmegaConf.to_container(OmegaConf.load(path))
+    composed = OmegaConf.to_container(OmegaConf.structured(cfg))
+    if "@package _global_" in path.read_text():  # e.g. sweeps: their keys are top-level config keys
+        values = {k: v for k, v in values.items() if k not in ("defaults", "hydra")}
+        _assert_holds(composed, values, "")
+    else:
+        _assert_holds(composed[group], values, group)
 
 
 def _assert_holds(composed: dict, values: dict, where: str) -> None:
     for key, value in values.items():
         if isinstance(value, dict):
             _assert_holds(composed[key], value, f"{where}.{key}")
-        elif value != "???":
+        elif value != "???" and not (isinstance(value, str) and "${" in value):  # mandatory or interpolated
             assert composed[key] == value, f"{where}.{key}: {composed[key]!r} != {value!r}"
 
 

@@ -1,0 +1,11 @@
+# Parameters of the DVC pipeline (dvc.yaml): which runs make the study and their budgets.
+# Everything else comes from conf/ (Hydra); these values are passed to each stage as overrides.
+study:
+  root: outputs
+  tasks: [reach, push]
+  action_spaces: [jt, jp, oi_delta_jp, mi_delta_jp, jv, oi_delta_jv, mi_delta_jv, cp, oi_delta_cp, mi_delta_cp, cv, oi_delta_cv, mi_delta_cv]
+  seeds: [0, 1, 2, 3, 4]
+  frames: 1500000          # train.frames of every run
+  eval_episodes: 27        # eval.episodes
+  select_top_k: 3          # the best 3 of 5 seeds by final reward go to the real robot
+  tracking: true           # log to MLflow (tracking.enabled)

@@ -1,0 +1,285 @@
+"""The batched environment and its TorchRL wrapper on short simulations: specs, per-world episodes,
+seeding, finiteness under random actions, and recovery of a world whose physics blew up."""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from pipeline.compose import load_config
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+from pipeline.envs.factory import make_sim_env
+from pipeline.envs.torchrl_env import PandaTorchEnv
+from pipeline.robot.limits import N_JOINTS
+
+pytestmark = pytest.mark.integration
+
+TASKS = ("reach", "push")
+COMBINATIONS = [(task, space) for task in TASKS for space in ACTION_SPACE_NAMES]
+IDS = [f"{task}-{space}" for task, space in COMBINATIONS]
+N = 4
+
+
+@functools.lru_cache(maxsize=None)
+def _config(task: str, space: str, *overrides: str):
+    return load_config([f"task={task}", f"action_space={space}", *overrides])
+
+
+def _env(task: str, space: str, *overrides: str, n: int = N, seed: int = 0, **kwargs):
+    return make_sim_env(_config(task, space, *overrides), n, seed, **kwargs)
+
+
+def _actions(seed: int, steps: int, n: int, dim: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, n, dim))
+
+
+def _world_snapshot(env, i: int) -> dict:
+    """Everything that belongs to world i."""
+    snapshot = {
+        "state": env.backend.state[i].copy(), "q_d": env.backend.targets.q_d[i].copy(),
+        "applied_tau": env.backend.applied_tau[i].copy(), "goal": env.goal[i].copy(), "steps": env.steps[i].copy(),
+        "obs": env.obs[i].copy(), "previous_action": env.previous_action[i].copy(),
+        "target": env.action_space.integrator.previous[i].copy(), "fb_q": env.fb.q[i].copy(),
+    }
+    model = env.backend.models[i]
+    snapshot["friction"], snapshot["mass"] = model.geom_friction.copy(), model.body_mass.copy()
+    return snapshot
+
+
+def _assert_same(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+# TorchRL specs ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("task,space", COMBINATIONS, ids=IDS)
+def test_check_env_specs(task, space):
+    env = PandaTorchEnv(_env(task, space))
+    try:
+        check_env_specs(env, seed=0)
+        assert env.action_spec.shape == (N, env.vec_env.action_space.dim)
+        assert env.observation_spec["observation"].shape == (N, env.vec_env.task.obs_dim)
+    finally:
+        env.vec_env.close()
+
+
+# Finiteness under random actions --------------------------------------------------------------------------
+@pytest.mark.parametrize("task,space", COMBINATIONS, ids=IDS)
+def test_observations_and_rewards_stay_finite_under_random_actions(task, space):
+    env = _env(task, space, "task.episode_steps=20")
+    try:
+        obs = env.reset()
+        assert np.all(np.isfinite(obs))
+        rng = np.random.default_rng(1)
+        for t in range(60):
+            # Uniform actions, and every third step bang-bang ones (the extremes of every space).
+            a = rng.uniform(-1, 1, (N, env.action_space.dim))
+            if t % 3 == 0:
+                a = np.sign(a)
+            result = env.step(a)
+            assert np.all(np.isfinite(result.obs)) and np.all(np.isfinite(result.reward))
+            assert result.obs.shape == (N, env.task.obs_dim) and result.reward.shape == (N,)
+            assert np.all(np.isfinite(env.backend.state[~result.unstable]))
+            if result.done.any():
+                obs = env.reset(result.done)
+                assert np.all(np.isfinite(obs))
+    finally:
+        env.close()
+
+
+# Per-world episodes ------------------------------------------------------------------------------------------
+def test_done_is_per_world():
+    env = _env("reach", "jv", "task.episode_steps=5")
+    try:
+        env.reset()
+        a = np.zeros((N, N_JOINTS))
+        for _ in range(2):
+            assert not env.step(a).done.any()
+        env.reset(np.array([True, False, False, False]))
+        for _ in range(2):
+            assert not env.step(a).done.any()
+        result = env.step(a)  # worlds 1..3 at step 5, world 0 at step 3
+        np.testing.assert_array_equal(result.done, [False, True, True, True])
+        env.reset(result.done)
+        np.testing.assert_array_equal(env.steps, [3, 0, 0, 0])
+        env.step(a)
+        np.testing.assert_array_equal(env.step(a).done, [True, False, False, False])
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task,space", [("reach", "mi_delta_cv"), ("push", "oi_delta_jp"), ("push", "jt")])
+def test_masked_reset_leaves_the_other_worlds_untouched(task, space):
+    env = _env(task, space)
+    try:
+        env.reset()
+        for a in _actions(2, 5, N, env.action_space.dim):
+            env.step(a)
+        before = [_world_snapshot(env, i) for i in range(N)]
+        env.reset(np.array([False, True, False, True]))
+        after = [_world_snapshot(env, i) for i in range(N)]
+        for i in (0, 2):
+            _assert_same(before[i], after[i])
+        for i in (1, 3):
+            assert after[i]["steps"] == 0
+            assert not np.array_equal(before[i]["state"], after[i]["state"])
+            np.testing.assert_array_equal(after[i]["state"][1 + env.backend.nq:], 0.0)  # at rest
+            np.testing.assert_array_equal(after[i]["q_d"], after[i]["state"][1:1 + N_JOINTS])
+        # The untouched worlds go on exactly as a copy of the environment that was never reset.
+        twin = _env(task, space)
+        twin.reset()
+        actions = _actions(2, 5, N, env.action_space.dim)
+        for a in actions:
+            twin.step(a)
+        more = _actions(3, 3, N, env.action_space.dim)
+        for a in more:
+            r_env, r_twin = env.step(a), twin.step(a)
+        np.testing.assert_array_equal(r_env.obs[[0, 2]], r_twin.obs[[0, 2]])
+        np.testing.assert_array_equal(r_env.reward[[0, 2]], r_twin.reward[[0, 2]])
+        twin.close()
+    finally:
+        env.close()
+
+
+def test_torchrl_partial_reset_touches_only_the_flagged_worlds():
+    env = PandaTorchEnv(_env("push", "cv"))
+    try:
+        td = env.reset()
+        for _ in range(3):
+            td = env.rand_step(td)
+        before = [_world_snapshot(env.vec_env, i) for i in range(N)]
+        reset = torch.tensor([[True], [False], [False], [False]])
+        current = env.step_mdp(td)  # what a collector holds: the latest observation of every world
+        out = env.reset(current.set("_reset", reset))
+        assert out["observation"].shape == (N, env.vec_env.task.obs_dim)
+        np.testing.assert_array_equal(env.vec_env.steps, [0, 3, 3, 3])
+        for i in (1, 2, 3):
+            _assert_same(before[i], _world_snapshot(env.vec_env, i))
+            np.testing.assert_array_equal(out["observation"][i].numpy(), before[i]["obs"].astype(np.float32))
+        np.testing.assert_array_equal(out["observation"][0].numpy(), env.vec_env.obs[0].astype(np.float32))
+    finally:
+        env.vec_env.close()
+
+
+def test_torchrl_rollout_resets_done_worlds():
+    env = PandaTorchEnv(_env("reach", "jv", "task.episode_steps=4"))
+    try:
+        rollout = env.rollout(10, break_when_any_done=False)
+        done = rollout["next", "done"].squeeze(-1).numpy()  # (N, steps)
+        np.testing.assert_array_equal(done.any(axis=0), [False, False, False, True] * 2 + [False, False])
+        assert not rollout["next", "terminated"].any() and torch.equal(rollout["next", "truncated"], rollout["next", "done"])
+        assert torch.isfinite(rollout["next", "observation"]).all() and torch.isfinite(rollout["next", "reward"]).all()
+    finally:
+        env.vec_env.close()
+
+
+# Seeding ------------------------------------------------------------------------------------------------------
+def _trajectory(task, space, seed, steps=15):
+    env = _env(task, space, seed=seed)
+    try:
+        observations, rewards = [env.reset().copy()], []
+        for a in _actions(4, steps, N, env.action_space.dim):
+            result = env.step(a)
+            observations.append(result.obs.copy())
+            rewards.append(result.reward.copy())
+        return np.array(observations), np.array(rewards)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task,space", [("reach", "jv"), ("reach", "cp"), ("push", "mi_delta_jv"), ("push", "jt")])
+def test_same_seed_same_trajectory_other_seed_differs(task, space):
+    obs_a, rew_a = _trajectory(task, space, seed=7)
+    obs_b, rew_b = _trajectory(task, space, seed=7)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    np.testing.assert_array_equal(rew_a, rew_b)
+    obs_c, rew_c = _trajectory(task, space, seed=8)
+    assert not np.array_equal(obs_a[0], obs_c[0])  # other start configurations and goals
+    assert not np.allclose(rew_a, rew_c)
+
+
+def test_torchrl_set_seed_reproduces_rollouts():
+    rollouts = []
+    for seed in (5, 5, 6):
+        env = PandaTorchEnv(_env("push", "jv"))
+        env.set_seed(seed)
+        torch.manual_seed(0)  # the random actions
+        rollouts.append(env.rollout(5)["next", "observation"].clone())
+        env.vec_env.close()
+    assert torch.equal(rollouts[0], rollouts[1])
+    assert not torch.equal(rollouts[0], rollouts[2])
+
+
+def test_push_randomises_the_box_per_world_and_episode():
+    env = _env("push", "jv", n=8)
+    try:
+        env.reset()
+        geom, body = env.randomization.geom, env.randomization.body
+        friction = np.array([m.geom_friction[geom, 0] for m in env.backend.models])
+        mass = np.array([m.body_mass[body] for m in env.backend.models])
+        low_f, high_f = _config("push", "jv").dr.friction
+        low_m, high_m = _config("push", "jv").dr.mass
+        assert np.all((friction >= low_f) & (friction <= high_f)) and len(set(friction)) == 8
+        assert np.all((mass >= low_m) & (mass <= high_m)) and len(set(mass)) == 8
+        env.reset(np.array([True] + [False] * 7))
+        assert env.backend.models[0].geom_friction[geom, 0] != friction[0]
+        assert [m.geom_friction[geom, 0] for m in env.backend.models[1:]] == list(friction[1:])
+    finally:
+        env.close()
+
+
+# Unstable physics -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("blow_up", ["huge_velocity", "nan"])
+@pytest.mark.parametrize("task,space", [("reach", "jv"), ("push", "mi_delta_cp"), ("reach", "jt")])
+def test_an_unstable_world_is_flagged_and_reset_while_the_others_go_on(task, space, blow_up):
+    env, reference = _env(task, space, track_constraints=True), _env(task, space, track_constraints=True)
+    try:
+        env.reset(), reference.reset()
+        actions = _actions(5, 6, N, env.action_space.dim)
+        for a in actions[:3]:
+            env.step(a), reference.step(a)
+        last_obs = env.obs.copy()
+        if blow_up == "huge_velocity":
+            env.backend.qvel[2, :N_JOINTS] = 1e4
+        else:
+            env.backend.qpos[2, 1] = np.nan
+        result, expected = env.step(actions[3]), reference.step(actions[3])
+        np.testing.assert_array_equal(result.unstable, [False, False, True, False])
+        np.testing.assert_array_equal(result.record["unstable"], result.unstable)
+        assert result.done[2] and not result.done[[0, 1, 3]].any()
+        assert result.reward[2] == 0.0 and not result.success[2]
+        assert np.all(np.isfinite(result.obs)) and np.all(np.isfinite(result.reward))
+        np.testing.assert_array_equal(result.obs[2], last_obs[2])  # the last finite observation
+        # World 2 starts a new episode at once, at rest and finite.
+        assert env.steps[2] == 0
+        assert np.all(np.isfinite(env.backend.state[2]))
+        np.testing.assert_array_equal(env.backend.qvel[2], 0.0)
+        # The others did not notice.
+        keep = [0, 1, 3]
+        np.testing.assert_array_equal(result.obs[keep], expected.obs[keep])
+        np.testing.assert_array_equal(result.reward[keep], expected.reward[keep])
+        np.testing.assert_array_equal(env.backend.state[keep], reference.backend.state[keep])
+        for a in actions[4:]:
+            result, expected = env.step(a), reference.step(a)
+            assert not result.unstable.any()
+            assert np.all(np.isfinite(result.obs))
+            np.testing.assert_array_equal(result.obs[keep], expected.obs[keep])
+    finally:
+        env.close(), reference.close()
+
+
+def test_the_sim_backend_flags_overspeed_and_nan():
+    env = _env("reach", "jv")
+    try:
+        env.reset()
+        command = env.action_space(np.zeros((N, N_JOINTS)), env.fb)[0]
+        env.backend.qvel[1, 0] = 1e3  # beyond max_joint_speed (20 rad/s) even after the step
+        env.backend.qpos[3, 0] = np.inf
+        _, unstable = env.backend.step(command)
+        np.testing.assert_array_equal(unstable, [False, True, False, True])
+    finally:
+        env.close()
