@@ -54,8 +54,34 @@ def run_stages(dcfg: DictConfig, names: list[str] | None = None) -> Path:
     return run_dir
 
 
+def _precheck(overrides: list[str]) -> None:
+    """A single run's bad input fails here, before Hydra creates its output folder (hydra.run.dir
+    lies inside the run folder). Composition errors (an unknown group option) and multiruns are
+    left to Hydra, which reports the first with the valid choices and validates each job."""
+    if any(o.startswith("-") for o in overrides):  # -m, --cfg, --help, ...
+        return
+    from hydra import compose, initialize_config_dir
+    from omegaconf import open_dict
+
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            dcfg = compose(config_name="config", overrides=overrides, return_hydra_config=True)
+    except Exception:
+        return
+    if str(dcfg.hydra.mode) in ("MULTIRUN", "RunMode.MULTIRUN"):
+        return
+    with open_dict(dcfg):
+        del dcfg["hydra"]
+    try:
+        validate(dcfg)
+    except ConfigError as error:
+        print(f"config error: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
 def _entry(names: list[str] | None):
     sys.argv = [sys.argv[0], *normalize_overrides(sys.argv[1:])]
+    _precheck(sys.argv[1:])
 
     @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
     def main(dcfg: DictConfig):

@@ -1,11 +1,11 @@
 """The trajectory table (DESIGN §5): one row per policy step, written as Parquet.
 
-Columns (k = action dimension, m = control-variable dimension of the action space; both equal
-except for cp, whose action and target are 9-dimensional: position and the 6D rotation):
+Columns (k = the action space's dimension, the same for its action and its control variable: 7 for
+the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
 
     episode, step                        int: episode id, policy step in the episode (0-based)
     a_0..a_{k-1}                         the policy's action in [-1, 1]
-    target_0..target_{m-1}              v_d set at this step (the control variable's target)
+    target_0..target_{k-1}              v_d set at this step (the control variable's target)
     feedback_0..                         v measured at the start of the step
     next_feedback_0..                    v measured after the step
     q_0..q_6, dq_0..dq_6, tau_0..tau_6   joint positions/velocities after the step, applied torque (Nm,

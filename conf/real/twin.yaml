@@ -18,7 +18,7 @@ twin:
   com_error: 0.005          # m, std of each link's centre-of-mass error
   delay_ms: 2               # actuation delay: torque applied this many ms after it was computed
   q_noise: 1.0e-4           # rad, std of joint position noise (encoder resolution ~ 1e-4 rad)
-  dq_noise: 5.0e-3          # rad/s, std of joint velocity noise (finite-differenced encoders)
+  dq_noise: 1.0e-3          # rad/s, std of joint velocity noise (Franka filters its encoder-derived velocity)
   torque_saturation: 1.0    # applied torque clipped at this fraction of tau_max
   box_friction: 0.8         # outside the training range [0.3, 0.7]
   box_mass: 0.6             # kg, outside the training range [0.2, 0.5]

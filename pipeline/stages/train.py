@@ -64,7 +64,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         actor.load_state_dict(state["actor"]), critic.load_state_dict(state["critic"])
         optimizer.load_state_dict(state["optimizer"])
         vec_env.load_state_dict(state["env"])
-        torch.set_rng_state(state["torch_rng"])
+        rng_state = state["torch_rng"]
         stats.returns = state["returns"]
         start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
     train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration)
@@ -73,6 +73,10 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
 
     collector = Collector(env, actor, frames_per_batch=frames_per_batch,
                           total_frames=(iterations - start_iteration) * frames_per_batch, trust_policy=True)
+    if start_iteration:
+        # Building the collector draws from torch's RNG (it probes the policy and env): restore the RNG
+        # after it, so the resumed run samples exactly what the uninterrupted one would have.
+        torch.set_rng_state(rng_state)
     progress = Progress(train.progress, iterations * frames_per_batch, frames)
     sr_grid = float("nan")
     tick = time.time()

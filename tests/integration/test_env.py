@@ -23,6 +23,12 @@ IDS = [f"{task}-{space}" for task, space in COMBINATIONS]
 N = 4
 
 
+@pytest.fixture(autouse=True)
+def _mujoco_log_elsewhere(tmp_path, monkeypatch):
+    """MuJoCo writes its instability warnings to MUJOCO_LOG.TXT in the working directory: keep them out of the repo."""
+    monkeypatch.chdir(tmp_path)
+
+
 @functools.lru_cache(maxsize=None)
 def _config(task: str, space: str, *overrides: str):
     return load_config([f"task={task}", f"action_space={space}", *overrides])
@@ -141,6 +147,21 @@ def test_masked_reset_leaves_the_other_worlds_untouched(task, space):
         np.testing.assert_array_equal(r_env.obs[[0, 2]], r_twin.obs[[0, 2]])
         np.testing.assert_array_equal(r_env.reward[[0, 2]], r_twin.reward[[0, 2]])
         twin.close()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("space", ["mi_delta_jv", "cp"])
+def test_recorded_targets_survive_a_later_reset(space):
+    """The trajectory record of a step (target = v_d) must not change when the world is reset afterwards."""
+    env = _env("reach", space, track_constraints=True)
+    try:
+        env.reset()
+        result = env.step(_actions(6, 1, N, env.action_space.dim)[0])
+        kept = {key: np.array(result.record[key], copy=True) for key in ("target", "feedback", "next_feedback", "a")}
+        env.reset(np.array([True, False, True, False]))
+        for key, value in kept.items():
+            np.testing.assert_array_equal(result.record[key], value, err_msg=key)
     finally:
         env.close()
 

@@ -1,4 +1,4 @@
-"""Safety layer: libfranka's low-pass filter and (tightened) joint rate limiter, batched."""
+"""Safety layer: libfranka's low-pass filter and (tightened, tracking) joint rate limiter, batched."""
 from __future__ import annotations
 
 import math
@@ -11,6 +11,8 @@ from hypothesis.extra.numpy import arrays
 
 from pipeline.control.safety import JointRateLimiter, LowPassFilter, SafetyLayer
 from pipeline.robot.limits import JOINT, Q_DEFAULT
+
+MODES = JointRateLimiter.MODES
 
 EPS = np.finfo(np.float64).eps
 PROPERTY = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -48,7 +50,10 @@ def _run(limiter: JointRateLimiter, targets: np.ndarray):
 
 
 class _LinearBound(JointRateLimiter):
-    """libfranka's own safe acceleration bound, min(J/A * headroom, A), everything else unchanged."""
+    """libfranka's own safe acceleration bound, min(J/A * headroom, A), everything else unchanged.
+
+    Built with ``mode="libfranka"`` it is libfranka's ``limitRate`` as published.
+    """
 
     def _max_braking_acceleration(self, headroom):
         return np.minimum(self.dddq_max / self.ddq_max * headroom, self.ddq_max)
@@ -144,10 +149,12 @@ def wild_targets(draw):
 
 
 @PROPERTY
-@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]), margin=st.sampled_from([1.0, 0.5, 0.1]))
-def test_limiter_never_exceeds_limits(data, dt, margin):
+@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]), margin=st.sampled_from([1.0, 0.5, 0.1]),
+       mode=st.sampled_from(MODES))
+def test_limiter_never_exceeds_limits(data, dt, margin, mode):
+    # Whatever velocity a mode commands, the velocity-level limiting keeps every limit.
     q0, targets = data
-    limiter = JointRateLimiter(dt, margin=margin)
+    limiter = JointRateLimiter(dt, margin=margin, mode=mode)
     limiter.reset(q0)
     qs, dqs = _run(limiter, targets)
     _assert_within_limits(q0, qs, dt, limiter)
@@ -156,11 +163,12 @@ def test_limiter_never_exceeds_limits(data, dt, margin):
 
 
 @SMALL
-@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]))
-def test_limiter_output_passes_a_second_limiter_unchanged(data, dt):
+@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]),
+       modes=st.tuples(st.sampled_from(MODES), st.sampled_from(MODES)))
+def test_limiter_output_passes_a_second_limiter_unchanged(data, dt, modes):
     # The output rides the limits (and their boundary) wherever the targets jump: a sharp passthrough check.
     q0, targets = data
-    first, second = JointRateLimiter(dt), JointRateLimiter(dt)
+    first, second = JointRateLimiter(dt, mode=modes[0]), JointRateLimiter(dt, mode=modes[1])
     first.reset(q0)
     second.reset(q0)
     qs, _ = _run(first, targets)
@@ -189,14 +197,25 @@ def smooth_signals(draw):
 
 
 @PROPERTY
-@given(signal=smooth_signals())
-def test_smooth_signal_within_limits_passes_unchanged(signal):
+@given(signal=smooth_signals(), mode=st.sampled_from(MODES))
+def test_smooth_signal_within_limits_passes_unchanged(signal, mode):
     q0, q_ref, dt, margin = signal
-    limiter = JointRateLimiter(dt, margin=margin)
+    limiter = JointRateLimiter(dt, margin=margin, mode=mode)
     limiter.reset(q0)
-    qs, dqs = _run(limiter, q_ref)
-    np.testing.assert_allclose(qs, q_ref, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(dqs, _derivatives(q0, q_ref, dt)[0], rtol=0, atol=1e-6)
+    qs, dqs, errors, feedforward = [], [], [], []
+    for target in q_ref:
+        q, dq = limiter(target)
+        qs.append(q)
+        dqs.append(dq)
+        if mode == "tracking":
+            errors.append(limiter.error.copy())
+            feedforward.append(limiter.dq_ff.copy())
+    np.testing.assert_allclose(np.array(qs), q_ref, rtol=0, atol=1e-9)
+    dq_ref = _derivatives(q0, q_ref, dt)[0]
+    np.testing.assert_allclose(np.array(dqs), dq_ref, rtol=0, atol=1e-6)
+    if mode == "tracking":  # the limiter never acts: the feedforward is the target's velocity, the error stays 0
+        np.testing.assert_allclose(np.array(errors), 0.0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.array(feedforward), dq_ref, rtol=0, atol=1e-9)
 
 
 def _time_optimal_to_dq_max(dt: float) -> np.ndarray:
@@ -225,14 +244,15 @@ def test_time_optimal_signal_passes_unchanged_where_libfrankas_bound_clips_it(dt
     q0 = Q_DEFAULT[None]
     ddq = _time_optimal_to_dq_max(dt)
     q_ref = (q0 + np.cumsum(np.cumsum(ddq, axis=0) * dt, axis=0) * dt)[:, None, :]
-    limiter = JointRateLimiter(dt)
-    _assert_within_limits(q0, q_ref, dt, limiter)
+    _assert_within_limits(q0, q_ref, dt, JointRateLimiter(dt))
     assert np.all(np.abs(_derivatives(q0, q_ref, dt)[0]).max(axis=(0, 1)) >= JOINT.dq_max * (1 - 2e-6))
 
-    limiter.reset(q0)
-    np.testing.assert_allclose(_run(limiter, q_ref)[0], q_ref, rtol=0, atol=1e-9)
+    for mode in MODES:
+        limiter = JointRateLimiter(dt, mode=mode)
+        limiter.reset(q0)
+        np.testing.assert_allclose(_run(limiter, q_ref)[0], q_ref, rtol=0, atol=1e-9)
 
-    libfranka = _LinearBound(dt)
+    libfranka = _LinearBound(dt, mode="libfranka")
     libfranka.reset(q0)
     assert np.abs(_run(libfranka, q_ref)[0] - q_ref).max() > 1e-5  # the change is needed for passthrough
 
@@ -242,14 +262,15 @@ def test_libfrankas_bound_overshoots_velocity_where_the_exact_bound_does_not():
     dt = 4e-3
     q0 = Q_DEFAULT[None]
     targets = np.repeat(q0[None] + 50.0, 300, axis=0)
-    libfranka = _LinearBound(dt)
+    libfranka = _LinearBound(dt, mode="libfranka")
     libfranka.reset(q0)
     dq, _, _ = _derivatives(q0, _run(libfranka, targets)[0], dt)
     assert np.any(np.abs(dq) > JOINT.dq_max * 1.01)
-    limiter = JointRateLimiter(dt)
-    limiter.reset(q0)
-    qs, _ = _run(limiter, targets)
-    _assert_within_limits(q0, qs, dt, limiter)
+    for mode in MODES:
+        limiter = JointRateLimiter(dt, mode=mode)
+        limiter.reset(q0)
+        qs, _ = _run(limiter, targets)
+        _assert_within_limits(q0, qs, dt, limiter)
 
 
 def test_limiter_reaches_a_held_target_when_the_approach_is_feasible():
@@ -259,11 +280,12 @@ def test_limiter_reaches_a_held_target_when_the_approach_is_feasible():
     s = np.linspace(0, 1, 2001)[:, None, None]
     targets = q0 + 0.3 * (10 * s**3 - 15 * s**4 + 6 * s**5)  # quintic: zero velocity/acceleration at both ends
     targets = np.concatenate([targets, np.repeat(targets[-1:], 200, axis=0)])
-    limiter = JointRateLimiter(dt)
-    limiter.reset(q0)
-    qs, dqs = _run(limiter, targets)
-    np.testing.assert_allclose(qs[-1], q0 + 0.3, atol=1e-9)
-    np.testing.assert_allclose(dqs[-1], 0.0, atol=1e-6)
+    for mode in MODES:
+        limiter = JointRateLimiter(dt, mode=mode)
+        limiter.reset(q0)
+        qs, dqs = _run(limiter, targets)
+        np.testing.assert_allclose(qs, targets, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(dqs[-1], 0.0, atol=1e-6)
 
 
 def test_limiter_masked_reset_and_batch_independence():
@@ -279,16 +301,23 @@ def test_limiter_masked_reset_and_batch_independence():
         single.reset(q0[i:i + 1])
         np.testing.assert_array_equal(_run(single, targets[:, i:i + 1])[0][:, 0], qs[:, i])
 
-    q_before, dq_before, ddq_before = batch.q.copy(), batch.dq.copy(), batch.ddq.copy()
+    names = ("q", "dq", "ddq", "q_ref", "dq_ff")
+    before = {name: getattr(batch, name).copy() for name in names}
     mask = np.array([False, True, False])
     q_new = np.repeat((Q_DEFAULT + 0.1)[None], 3, axis=0)
     batch.reset(q_new, mask=mask)
     np.testing.assert_array_equal(batch.q[1], q_new[1])
-    np.testing.assert_array_equal(batch.dq[1], 0.0)
-    np.testing.assert_array_equal(batch.ddq[1], 0.0)
-    for state, before in ((batch.q, q_before), (batch.dq, dq_before), (batch.ddq, ddq_before)):
-        np.testing.assert_array_equal(state[~mask], before[~mask])
-    assert np.any(dq_before[1] != 0.0)  # the reset did change something
+    np.testing.assert_array_equal(batch.q_ref[1], q_new[1])
+    for name in ("dq", "ddq", "dq_ff"):
+        np.testing.assert_array_equal(getattr(batch, name)[1], 0.0)
+    for name in names:
+        np.testing.assert_array_equal(getattr(batch, name)[~mask], before[name][~mask])
+    assert np.any(before["dq"][1] != 0.0) and np.any(before["dq_ff"][1] != 0.0)  # the reset did change something
+    target = batch.q.copy()
+    target[1] = q_new[1]
+    q, dq = batch(target)  # at rest on its own target: world 1 does not move
+    np.testing.assert_array_equal(q[1], q_new[1])
+    np.testing.assert_array_equal(dq[1], 0.0)
 
 
 def test_limiter_defaults_margin_and_validation():
@@ -302,6 +331,255 @@ def test_limiter_defaults_margin_and_validation():
     limiter.reset(Q_DEFAULT[None])
     with pytest.raises(ValueError):
         limiter(np.full((1, 7), np.inf))
+
+    # Tracking is the default; k_p = 0.3 J / (A + a_b) = 0.3 J / (1.5 A) = 100/s for Franka's J / A = 500/s.
+    assert limiter.mode == "tracking" and limiter.approach == 0.5
+    np.testing.assert_allclose(limiter.k_p, 100.0, rtol=1e-12)
+    np.testing.assert_allclose(JointRateLimiter(1e-3).k_p, 100.0, rtol=1e-12)  # J / A does not depend on the margin
+    np.testing.assert_allclose(JointRateLimiter(0.02).k_p, 50.0, rtol=1e-12)  # capped at 1 / dt
+    np.testing.assert_array_equal(JointRateLimiter(1e-3, k_p=40.0).k_p, 40.0)
+    for kwargs in ({"mode": "ruckig"}, {"k_p": 0.0}, {"k_p": 2000.0}, {"k_p": np.full(7, np.nan)}, {"approach": 0.0},
+                   {"approach": 1.0}):
+        with pytest.raises(ValueError):
+            JointRateLimiter(1e-3, **kwargs)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Tracking mode: approach law, held targets, no oscillation
+
+
+def _settle_bound(limiter: JointRateLimiter, distance, tol: float = 1e-6) -> np.ndarray:
+    """Time (s) to come within tol of a held target ``distance`` away, from rest (the class docstring).
+
+    Accelerate at A, cruise at V, brake at a_b along the approach curve: at most s/V + (V/2)(1/A + 1/a_b)
+    (exact with a cruise; below it, by AM-GM, for a triangular profile); then the linear zone, where the
+    error decays as exp(-k_p t) from e_1 to tol. Plus 10 steps for the jerk ramps and the discretisation.
+    """
+    V, A, a_b, k = limiter.dq_max, limiter.ddq_max, limiter.a_approach, limiter.k_p
+    tail = np.log(np.maximum(limiter._e_linear / tol, 1.0)) / k
+    return np.abs(distance) / V + V / 2 * (1 / A + 1 / a_b) + tail + 10 * limiter.dt
+
+
+def _stopping_distance(limiter: JointRateLimiter, v, a) -> np.ndarray:
+    """Distance travelled braking as hard as the limits allow from velocity v >= 0, acceleration a, until v <= 0.
+
+    Jerk -J until the acceleration is -A, then -A; discretised as the limiter integrates. The tracking
+    mode brakes like this whenever it is too fast for its approach curve, and else follows the curve.
+    """
+    v, a = np.array(v, dtype=np.float64), np.array(a, dtype=np.float64)
+    distance = np.zeros_like(v)
+    dt, A, J = limiter.dt, limiter.ddq_max, limiter.dddq_max
+    for _ in range(int(np.max((v / A + (np.abs(a) + A) / J) / dt)) + 3):
+        a = np.maximum(a - J * dt, -A)
+        distance += np.where(v > 0, np.maximum(v + a * dt, 0.0) * dt, 0.0)
+        v = np.where(v > 0, v + a * dt, v)
+    return distance
+
+
+def _sign_changes(errors: np.ndarray, floor: float) -> np.ndarray:
+    """Per column of (T, ...) errors, how often the sign flips, ignoring |error| <= floor."""
+    signs = np.where(np.abs(errors) > floor, np.sign(errors), 0.0)
+    last = np.zeros(errors.shape[1:])
+    changes = np.zeros(errors.shape[1:], dtype=int)
+    for s in signs:
+        changes += (s != 0) & (last != 0) & (s != last)
+        last = np.where(s != 0, s, last)
+    return changes
+
+
+@pytest.mark.parametrize("dt,margin", [(1e-3, 1.0), (4e-3, 0.5), (5e-4, 0.1)])
+def test_approach_law_is_the_documented_curve(dt, margin):
+    limiter = JointRateLimiter(dt, margin=margin)
+    a_b, k, e_1 = limiter.a_approach, limiter.k_p, limiter._e_linear
+    np.testing.assert_allclose(a_b, 0.5 * limiter.ddq_max)
+    tau = (limiter.ddq_max + a_b) / limiter.dddq_max  # the swing from +A to -a_b
+    np.testing.assert_allclose(k, np.minimum(0.3 / tau, 1 / dt), rtol=1e-12)
+    assert np.all(k * a_b < limiter.dddq_max) and np.all(a_b < limiter.ddq_max)
+
+    e = e_1 * np.geomspace(1e-3, 1e4, 4001)[:, None]  # (E, 7), across the linear zone and far beyond
+    f = limiter.approach_velocity(e)
+    np.testing.assert_array_equal(limiter.approach_velocity(-e), -f)  # odd
+    np.testing.assert_array_equal(limiter.approach_velocity(np.zeros((1, 7))), 0.0)
+    np.testing.assert_allclose(f[e[:, 0] <= e_1[0]], (k * e)[e[:, 0] <= e_1[0]], rtol=1e-12)
+    assert np.all(f <= np.sqrt(2 * a_b * e) * (1 + 1e-12))
+    # Continuous with its slope at e_1: value a_b / k and slope k on both sides.
+    h = 1e-6 * e_1
+
+    def at(x):
+        return limiter.approach_velocity(x[None])[0]
+
+    np.testing.assert_allclose(at(e_1), a_b / k, rtol=1e-12)
+    np.testing.assert_allclose((at(e_1 + h) - at(e_1)) / h, k, rtol=1e-5)
+    np.testing.assert_allclose((at(e_1) - at(e_1 - h)) / h, k, rtol=1e-5)
+    # On the curve (v = f(e), de/dt = -v) the output decelerates at f f' = d(f^2 / 2)/de <= a_b (= a_b beyond
+    # e_1) with jerk f (f f')' <= k a_b: by finite differences of the implementation.
+    x = np.linspace(1e-3, 5.0, 50001)  # e / e_1
+    fx = limiter.approach_velocity(x[:, None] * e_1)
+    decel = np.gradient(fx**2 / 2, x, axis=0) / e_1
+    assert np.all(decel <= a_b * (1 + 1e-6))
+    np.testing.assert_allclose(decel[x > 1.01], np.broadcast_to(a_b, decel[x > 1.01].shape), rtol=1e-6)
+    jerk = fx * np.gradient(decel, x, axis=0) / e_1
+    assert np.all(jerk <= k * a_b * (1 + 1e-3)) and np.all(jerk >= -1e-6 * k * a_b)
+    # Concave on e > 0 (so a velocity below the curve stays below it as the error shrinks).
+    grid = np.linspace(0, 4 * e_1, 2001)  # (G, 7)
+    second = np.diff(limiter.approach_velocity(grid), 2, axis=0)
+    assert np.all(second <= 1e-12 * a_b / k)
+
+
+_STEP_SIZES = np.concatenate([np.geomspace(1e-8, 5.0, 30), -np.geomspace(3e-8, 2.0, 10), [0.5, -0.5]])
+
+
+@pytest.mark.parametrize("dt,margin", [(1e-3, 1.0), (4e-3, 1.0), (5e-4, 0.5), (2e-3, 0.5)])
+@pytest.mark.parametrize("filtered", [False, True])
+def test_held_step_from_rest_lands_without_overshoot_and_settles(dt, margin, filtered):
+    """A held step from rest, 1e-8 to 5 rad, each joint, raw or through the 5 Hz filter (the safety layer).
+
+    Through the filter it lands without overshoot (to roundoff). Raw, the overshoot is at most J dt^3: a
+    limiter that passes within-limits signals unchanged has to follow the first step of a jump s <= J dt^3
+    exactly (it is also the first step of a within-limits motion starting at full jerk, which the passthrough
+    tests demand), and then sits on the target with velocity s/dt and acceleration s/dt^2, which it cannot
+    stop at once (1e-5 rad at 1 kHz; the braking curve itself, tested without that first step, does not
+    overshoot at all). Either way it settles below 1e-6 rad within the bound of _settle_bound (plus the
+    filter's own lag when filtered), and the error changes sign at most once (raw) or never (filtered).
+    """
+    q0 = np.repeat(Q_DEFAULT[None], len(_STEP_SIZES), axis=0)
+    target = q0 + _STEP_SIZES[:, None]
+    if filtered:
+        layer = SafetyLayer(dt=dt, margin=margin)
+        limiter = layer.limiter
+    else:
+        limiter = JointRateLimiter(dt, margin=margin)
+        layer = limiter
+    layer.reset(q0)
+    bound = _settle_bound(limiter, _STEP_SIZES[:, None])
+    if filtered:
+        tau = 1.0 / (2 * math.pi * layer.filter.cutoff_hz)
+        bound = bound + tau * np.log(np.maximum(np.abs(_STEP_SIZES[:, None]) / 1e-6, 1.0))
+    n = int(math.ceil(bound.max() / dt)) + 50
+    errors = np.array([layer(target)[0] for _ in range(n)]) - target  # (T, N, 7)
+
+    overshoot = np.max(errors * np.sign(_STEP_SIZES)[None, :, None], axis=0)  # past the target: positive
+    roundoff = 64 * EPS * (1 + np.abs(target))
+    allowed = roundoff if filtered else limiter.dddq_max * dt**3 + roundoff
+    assert np.all(overshoot <= allowed), f"overshoot {np.max(overshoot - allowed):g} beyond the allowance"
+    assert np.all(_sign_changes(errors, floor=1e-12) <= (0 if filtered else 1))
+
+    t = np.arange(1, n + 1)[:, None, None] * dt
+    late = t >= bound[None]
+    assert np.all(np.abs(errors)[np.broadcast_to(late, errors.shape)] < 1e-6)
+    if dt == 1e-3 and margin == 1.0:  # the stated figure: a 0.5 rad step settles within 0.7 s on every joint
+        assert np.all(np.abs(errors[int(0.7 / dt):, -2:]) < 1e-6)
+
+
+def test_libfranka_mode_oscillates_about_a_held_target_where_tracking_settles():
+    # The reason for the tracking mode: libfranka's rule on a 0.3 mrad step through the 5 Hz filter.
+    q0 = Q_DEFAULT[None]
+    target = q0 + 3e-4
+    windows = {}
+    for mode in MODES:
+        layer = SafetyLayer(mode=mode)
+        layer.reset(q0)
+        err = np.abs(np.array([layer(target)[0] for _ in range(3000)]) - target).max(axis=(1, 2))
+        windows[mode] = [err[i * 1000:(i + 1) * 1000].max() for i in range(3)]
+    first, second, third = windows["libfranka"]
+    assert third > 10 * 3e-4 and third > second > first  # swings far beyond the step, and growing
+    assert windows["tracking"][1] < 1e-9 and windows["tracking"][2] < 1e-12
+
+
+@st.composite
+def policy_targets(draw):
+    """Held targets at 60 Hz (16-17 ms at 1 kHz), jumps of 1e-4 to 0.5 rad around q0: (q0, targets, dt)."""
+    dt = draw(st.sampled_from([1e-3, 4e-3]))
+    n_worlds = draw(st.integers(1, 2))
+    n_holds = draw(st.integers(1, 30))
+    hold = round(1 / 60 / dt)
+    lengths = draw(st.lists(st.sampled_from([hold, hold + 1]), min_size=n_holds, max_size=n_holds))
+    scales = draw(st.lists(st.sampled_from([1e-4, 1e-3, 1e-2, 0.1, 0.5]), min_size=n_holds, max_size=n_holds))
+    seed = draw(st.integers(0, 2**31 - 1))
+    q0 = np.repeat(draw(_q0)[None], n_worlds, axis=0)
+    offsets = np.random.default_rng(seed).uniform(-1, 1, (n_holds, n_worlds, 7))
+    targets = np.concatenate([np.repeat((q0 + s * o)[None], n, axis=0) for n, s, o in zip(lengths, scales, offsets)])
+    return q0, targets, dt
+
+
+@SMALL
+@given(data=policy_targets(), margin=st.sampled_from([1.0, 0.5]))
+def test_held_target_after_60hz_targets_is_reached_without_oscillation(data, margin):
+    """After any history of 60 Hz jumps, holding the last target: one overshoot at most, then it settles.
+
+    Moving when the target is fixed, the output may have to pass it: by at most what braking as hard as the
+    limits allow from its velocity and acceleration takes beyond the target, plus the J dt^3 of a fresh jump
+    (the test of steps from rest). After that the approach is monotone: the error changes sign at most once.
+    It settles within the from-rest bound for the distance plus that braking distance, plus the time to stop.
+    """
+    q0, history, dt = data
+    limiter = JointRateLimiter(dt, margin=margin)
+    limiter.reset(q0)
+    _run(limiter, history)
+    target = history[-1]
+    e0 = target - limiter.q
+    towards = np.where(e0 < 0, -1.0, 1.0)
+    v0, a0 = limiter.dq * towards, limiter.ddq * towards  # towards the target: positive
+    A, J, a_b = limiter.ddq_max, limiter.dddq_max, limiter.a_approach
+    beyond = np.maximum(_stopping_distance(limiter, v0, a0) - np.abs(e0), 0.0) + J * dt**3
+    bound = _settle_bound(limiter, np.abs(e0) + beyond) + np.abs(v0) / A + (np.abs(a0) + A + a_b) / J
+    n = int(math.ceil(bound.max() / dt)) + 20
+    errors = np.array([limiter(target)[0] for _ in range(n)]) - target
+
+    assert np.all(_sign_changes(errors, floor=1e-12) <= 1)
+    passed = np.maximum(np.max(errors * towards, axis=0), 0.0)  # how far it went past the target
+    assert np.all(passed <= beyond + 1e-12), f"passed the target by {np.max(passed - beyond):g} more than allowed"
+    t = np.arange(1, n + 1)[:, None, None] * dt
+    late = np.broadcast_to(t >= bound[None], errors.shape)
+    assert np.all(np.abs(errors)[late] < 1e-6)
+
+
+@SMALL
+@given(data=policy_targets(), margin=st.sampled_from([1.0, 0.5]))
+def test_60hz_targets_keep_the_output_within_their_range(data, margin):
+    """The error cannot grow: the output stays within the range of the targets seen (and the start).
+
+    Through the safety layer (filter, then tracking limiter). The filtered target is a running average of
+    the targets, so it never leaves their range; the output may pass it only where it cannot stop in time
+    (the filtered target turns at every jump), which near the edge of the range costs a few percent of its
+    width. Allowed: 10% of the width. libfranka's rule leaves it by many widths (next test).
+    """
+    q0, targets, dt = data
+    layer = SafetyLayer(dt=dt, margin=margin)
+    layer.reset(q0)
+    qs = np.array([layer(t)[0] for t in targets])
+    seen = np.concatenate([q0[None], targets])
+    lo, hi = np.minimum.accumulate(seen)[1:], np.maximum.accumulate(seen)[1:]
+    width = hi - lo
+    excess = np.maximum(qs - hi, lo - qs)
+    assert np.all(excess <= 0.1 * width + 1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("scale", [3e-4, 1e-2, 0.3])
+def test_periodic_60hz_targets_do_not_grow_an_oscillation(seed, scale):
+    """The same 60 Hz pattern, repeated: the largest error per repetition settles instead of growing.
+
+    (libfranka's rule, for contrast, at scale 3e-4: the error leaves the targets' range many times over.)
+    """
+    dt = 1e-3
+    rng = np.random.default_rng(seed)
+    q0 = np.repeat(Q_DEFAULT[None], 2, axis=0)
+    holds = [16 + (i % 3 == 0) for i in range(20)]
+    pattern = np.concatenate([np.repeat((q0 + scale * rng.uniform(-1, 1, (2, 7)))[None], n, axis=0) for n in holds])
+    n_rep = 6
+    targets = np.concatenate([pattern] * n_rep)
+    per_rep = {}
+    for mode in MODES:
+        layer = SafetyLayer(dt=dt, mode=mode)
+        layer.reset(q0)
+        err = np.abs(np.array([layer(t)[0] for t in targets]) - targets)
+        per_rep[mode] = err.reshape(n_rep, len(pattern), 2, 7).max(axis=1)  # (n_rep, 2, 7)
+    tracking = per_rep["tracking"].max(axis=(1, 2))
+    assert np.all(tracking[2:] <= 1.1 * tracking[1])
+    assert np.all(tracking <= 2.2 * scale)  # within the range of the targets (twice the scale) and a bit
+    if scale == 3e-4:
+        assert per_rep["libfranka"].max() > 10 * scale
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -326,6 +604,13 @@ def test_safety_layer_is_filter_then_limiter():
     qs = np.array([q for q, _ in out])
     _assert_within_limits(q0, qs, dt, limiter)
     assert np.abs(qs - targets).max() > 0.1  # it did act on the jumps
+
+
+def test_safety_layer_mode():
+    assert SafetyLayer().limiter.mode == "tracking"
+    assert SafetyLayer(mode="libfranka").limiter.mode == "libfranka"
+    with pytest.raises(ValueError):
+        SafetyLayer(mode="exact")
 
 
 def test_safety_layer_masked_reset():

@@ -1,0 +1,133 @@
+"""The real robot (DESIGN §4): the twin is seeded and deterministic, its dynamics are not the training
+simulation's, and the `log` backend computes OTE from recorded trajectories exactly as for the twin."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.cli import run_stages
+from pipeline.compose import compose_config, load_config
+from pipeline.envs.factory import make_sim_env, make_twin_env
+from pipeline.evaluation import run_episodes
+from pipeline.robot.limits import N_JOINTS
+from pipeline_runs import TINY
+
+pytestmark = pytest.mark.integration
+
+RUN = ("runs", "reach", "jv", "seed0")
+Q = [f"q_{j}" for j in range(N_JOINTS)]
+
+
+@pytest.fixture(autouse=True)
+def _mujoco_log_elsewhere(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+def _overrides(root, *extra):
+    return [f"paths.root={root}", "tracking=none", *TINY, *extra]
+
+
+@pytest.fixture(scope="module")
+def twin_run(tmp_path_factory):
+    """A tiny jv reach run evaluated on the twin: train, eval_real, replay, metrics."""
+    root = tmp_path_factory.mktemp("twin_run")
+    run_dir = run_stages(compose_config(_overrides(root)), ["train", "eval_real", "replay", "metrics"])
+    return root, run_dir
+
+
+def _eval_real_elsewhere(twin_run, root, *extra):
+    """eval_real of the same checkpoint in another run folder."""
+    _, run_dir = twin_run
+    other = root.joinpath(*RUN)
+    other.mkdir(parents=True)
+    shutil.copy(run_dir / "checkpoint.pt", other / "checkpoint.pt")
+    run_stages(compose_config(_overrides(root, *extra)), ["eval_real"])
+    return pd.read_parquet(other / "eval_real.parquet")
+
+
+def test_twin_is_seeded_and_deterministic(twin_run, tmp_path):
+    _, run_dir = twin_run
+    first = pd.read_parquet(run_dir / "eval_real.parquet")
+    again = _eval_real_elsewhere(twin_run, tmp_path / "again")
+    pd.testing.assert_frame_equal(first, again)
+    # The seed matters: another draw of the dynamics errors gives another trajectory.
+    reseeded = _eval_real_elsewhere(twin_run, tmp_path / "reseeded", "real.twin.seed=99")
+    assert np.abs(reseeded[Q].to_numpy() - first[Q].to_numpy()).max() > 1e-4
+
+
+def _open_loop(env, actions, start):
+    """Joint trajectory (T, 7) of one world under a fixed action sequence."""
+    clock = iter(range(len(actions)))
+    env.episode_steps = len(actions)
+    table = run_episodes(env, lambda _obs: actions[next(clock)][None], start, np.array([0]))
+    return table.sort_values("step")[Q].to_numpy()
+
+
+NOISELESS = ["real.twin.q_noise=0", "real.twin.dq_noise=0"]
+NOMINAL = ["real.twin.mass_error=0", "real.twin.inertia_error=0", "real.twin.com_error=0",
+           "real.twin.coulomb_friction=[0,0,0,0,0,0,0]", "real.twin.viscous_friction=[0,0,0,0,0,0,0]",
+           "real.twin.armature=0.1", "real.twin.delay_ms=0", "real.twin.safety.enabled=false"]
+
+
+def test_twin_dynamics_differ_from_training_sim():
+    cfg = load_config(["tracking=none", *NOISELESS])
+    sim, twin = make_sim_env(cfg, 1, seed=0, track_constraints=True), make_twin_env(cfg, 1, seed=0)
+    s, t = sim.backend.model, twin.backend.model
+    links = [int(s.jnt_bodyid[j]) for j in range(N_JOINTS)]
+    # The models: perturbed link masses, joint friction, more armature.
+    assert np.abs(t.body_mass[links] / s.body_mass[links] - 1).max() > 0.01
+    assert np.all(s.dof_frictionloss[:N_JOINTS] == 0) and np.all(t.dof_frictionloss[:N_JOINTS] > 0)
+    assert np.all(t.dof_armature[:N_JOINTS] > s.dof_armature[:N_JOINTS])
+    assert np.all(t.dof_damping[:N_JOINTS] > s.dof_damping[:N_JOINTS])
+
+    # The same open-loop actions from the same start: different joint trajectories.
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.6, 0.6, (60, sim.action_space.dim))
+    start = sim.task.sample_start(np.random.default_rng(1), 1)
+    q_sim = _open_loop(sim, actions, start)
+    np.testing.assert_array_equal(_open_loop(sim, actions, start), q_sim)  # the simulation is deterministic
+    q_twin = _open_loop(twin, actions, start)
+    assert np.abs(q_twin - q_sim).mean() > 2e-3, "the twin tracks the training simulation too closely"  # ~7e-3 seen
+    twin.close()
+
+    # Part of the gap is the dynamics errors themselves: without them (and without the safety layer),
+    # the twin's trajectory is another one.
+    nominal_twin = make_twin_env(load_config(["tracking=none", *NOISELESS, *NOMINAL]), 1, seed=0)
+    perturbed_twin = make_twin_env(load_config(["tracking=none", *NOISELESS, "real.twin.safety.enabled=false"]), 1, seed=0)
+    q_nominal, q_perturbed = _open_loop(nominal_twin, actions, start), _open_loop(perturbed_twin, actions, start)
+    assert np.abs(q_perturbed - q_nominal).mean() > 2e-4  # ~1e-3 seen; the encoder resolution is 1e-4 rad
+    for env in (sim, nominal_twin, perturbed_twin):
+        env.close()
+
+
+def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
+    _, run_dir = twin_run
+    twin_metrics = json.loads((run_dir / "metrics.json").read_text())
+    recorded = tmp_path / "recorded" / "robot.parquet"
+    recorded.parent.mkdir()
+    shutil.copy(run_dir / "eval_real.parquet", recorded)
+
+    root = tmp_path / "from_log"
+    log_dir = run_stages(compose_config(_overrides(root, "real=log", f"real.log_path={recorded}")),
+                         ["eval_real", "replay", "metrics"])
+    assert not (log_dir / "checkpoint.pt").exists()  # no policy, no twin: only the recorded file
+    pd.testing.assert_frame_equal(pd.read_parquet(log_dir / "eval_real.parquet"), pd.read_parquet(recorded))
+    metrics = json.loads((log_dir / "metrics.json").read_text())
+    assert metrics["ote_rad"] is not None and metrics["ote_rad"] > 0
+    assert metrics["ote_rad"] == pytest.approx(twin_metrics["ote_rad"], rel=1e-9)
+    assert metrics["ote_m"] == pytest.approx(twin_metrics["ote_m"], rel=1e-9)
+    for key in ("sr_real", "ecv_real", "nte_real"):
+        assert metrics[key] == pytest.approx(twin_metrics[key]), key
+
+    # OTE comes from the log: another recording (joints off by 0.05 rad) gives another OTE.
+    shifted = pd.read_parquet(recorded)
+    shifted[Q] += 0.05
+    shifted.to_parquet(recorded)
+    run_stages(compose_config(_overrides(tmp_path / "shifted", "real=log", f"real.log_path={recorded}")),
+               ["eval_real", "replay", "metrics"])
+    other = json.loads((tmp_path / "shifted").joinpath(*RUN, "metrics.json").read_text())
+    assert abs(other["ote_rad"] - metrics["ote_rad"]) > 1e-3

@@ -1,0 +1,75 @@
+"""A training run killed with SIGTERM and run again continues from its last checkpoint as if it had
+never stopped: the same learning curve and the same final weights as an uninterrupted run."""
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from pipeline import checkpoint
+from pipeline_runs import cli, output, popen
+
+pytestmark = pytest.mark.integration
+
+ITERATIONS, BATCH = 12, 16 * 16
+ARGS = [
+    "stages=[train]", "tracking=none", f"train.frames={ITERATIONS * BATCH}", "task.ppo.n_envs=16",
+    "task.ppo.steps_per_env=16", "task.ppo.minibatches=2", "task.ppo.epochs=1", "task.episode_steps=20",
+    "train.eval_every=1", "train.checkpoint_every=1", "train.progress=none", "train.torch_threads=1",
+]
+RUN = ("runs", "reach", "jv", "seed0")
+STARTUP_TIMEOUT = 240
+
+
+def _rows(csv) -> int:
+    try:
+        return len(pd.read_csv(csv))
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return 0
+
+
+def test_killed_training_resumes_exactly(tmp_path):
+    killed_root, whole_root = tmp_path / "killed", tmp_path / "whole"
+    killed_dir, whole_dir = killed_root.joinpath(*RUN), whole_root.joinpath(*RUN)
+    # The uninterrupted reference runs alongside the run that gets killed.
+    whole = popen([f"paths.root={whole_root}", *ARGS], cwd=tmp_path, log=tmp_path / "whole.log")
+    killed = popen([f"paths.root={killed_root}", *ARGS], cwd=tmp_path, log=tmp_path / "killed.log")
+    try:
+        deadline = time.time() + STARTUP_TIMEOUT
+        while not ((killed_dir / "checkpoint.pt").exists() and _rows(killed_dir / "train.csv") >= 3):
+            assert killed.poll() is None, f"the run ended before it could be killed:\n{(tmp_path / 'killed.log').read_text()[-4000:]}"
+            assert time.time() < deadline, "no checkpoint and 3 iterations in time"
+            time.sleep(0.02)
+        killed.send_signal(signal.SIGTERM)
+        assert killed.wait(60) == -signal.SIGTERM, "the run finished before SIGTERM reached it"
+    finally:
+        if killed.poll() is None:
+            killed.kill()
+    stopped_at = checkpoint.load(killed_dir / "checkpoint.pt")["iteration"]
+    assert 1 <= stopped_at < ITERATIONS
+    before = pd.read_csv(killed_dir / "train.csv")
+
+    resumed = cli([f"paths.root={killed_root}", *ARGS], cwd=tmp_path)
+    assert resumed.returncode == 0, output(resumed)
+    assert whole.wait(STARTUP_TIMEOUT) == 0, (tmp_path / "whole.log").read_text()[-4000:]
+
+    a, b = pd.read_csv(killed_dir / "train.csv"), pd.read_csv(whole_dir / "train.csv")
+    assert list(a["iteration"]) == list(range(1, ITERATIONS + 1))
+    # It resumed, not restarted: the rows up to the checkpoint are the first run's, wall times included.
+    pd.testing.assert_frame_equal(a.iloc[:stopped_at], before.iloc[:stopped_at])
+    np.testing.assert_array_equal(a["frames"].to_numpy(), b["frames"].to_numpy())
+    np.testing.assert_allclose(a["er_mean"].to_numpy(), b["er_mean"].to_numpy(), rtol=0, atol=1e-6, equal_nan=True)
+    np.testing.assert_allclose(a["loss_critic"].to_numpy(), b["loss_critic"].to_numpy(), rtol=0, atol=1e-6)
+
+    ca, cb = checkpoint.load(killed_dir / "checkpoint.pt"), checkpoint.load(whole_dir / "checkpoint.pt")
+    assert ca["iteration"] == cb["iteration"] == ITERATIONS
+    for part in ("actor", "critic"):
+        assert ca[part].keys() == cb[part].keys()
+        different = [k for k in ca[part] if not torch.equal(ca[part][k], cb[part][k])]
+        assert not different, f"{part} weights differ after the resume: {different}"
+    # The raw file loads without pickled objects (numpy arrays stored as tensors).
+    torch.load(killed_dir / "checkpoint.pt", weights_only=True)
