@@ -1,0 +1,57 @@
+"""Wall time of sweeps, to size the whole study. One JSON line per sweep:
+
+    {"sweep", "runs", "wall_s", "per_run_s"}
+
+- smoke: all 26 (task, action space) combinations at tiny budgets (`+sweep=smoke`);
+- reach_13x1: reach x 13 action spaces x seed 0 at the default budget, every stage;
+- push_jv_1: push x jv x seed 0 at the default budget (push runs cost more than reach runs);
+and an extrapolation line for the paper's sweep (13 x 2 x 5 runs) from the measured per-run times.
+
+    python bench/sweep.py --root outputs/sample   # keeps the runs (the README's table comes from them)
+    python bench/sweep.py --quick                 # smoke only
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SPACES = "jt,jp,oi_delta_jp,mi_delta_jp,jv,oi_delta_jv,mi_delta_jv,cp,oi_delta_cp,mi_delta_cp,cv,oi_delta_cv,mi_delta_cv"
+
+
+def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dict:
+    command = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hydra.launcher.n_jobs={jobs}", "train.progress=none"]
+    start = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    return {"sweep": name, "runs": runs, "wall_s": round(wall, 1), "per_run_s": round(wall / runs, 1), "jobs": jobs}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="the smoke sweep only")
+    parser.add_argument("--root", default=None, help="keep the runs under this paths.root (default: a temporary folder)")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel jobs (hydra.launcher.n_jobs)")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(args.root or tmp)
+        tracking = f"tracking.uri=sqlite:///{root.resolve()}/mlflow.db"
+        smoke = timed_multirun(["+sweep=smoke", f"paths.root={root}/smoke", tracking], 26, "smoke", args.jobs)
+        print(json.dumps(smoke), flush=True)
+        if args.quick:
+            return
+        reach = timed_multirun([f"action_space={SPACES}", "task=reach", "seed=0", f"paths.root={root}", tracking], 13, "reach_13x1", args.jobs)
+        print(json.dumps(reach), flush=True)
+        push = timed_multirun(["action_space=jv", "task=push", "seed=0", f"paths.root={root}", tracking], 1, "push_jv_1", args.jobs)
+        print(json.dumps(push), flush=True)
+        total = 65 * reach["per_run_s"] + 65 * push["per_run_s"]
+        print(json.dumps({"sweep": "paper (extrapolated: 65 reach runs x reach per-run time + 65 push runs x push per-run time, one job at a time)",
+                          "runs": 130, "wall_s": round(total), "per_run_s": None, "jobs": args.jobs}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""Render docs/benchmarks.md from the JSON lines the benchmarks printed (docs/bench/*.jsonl).
+
+    python bench/env_throughput.py | tee docs/bench/env_throughput.jsonl
+    python bench/train_reach.py    | tee docs/bench/train_reach.jsonl
+    python bench/eval.py           | tee docs/bench/eval.jsonl
+    python bench/sweep.py          | tee docs/bench/sweep.jsonl
+    python scripts/render_benchmarks.py
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "docs" / "bench"
+COMMANDS = {
+    "env_throughput": "python bench/env_throughput.py",
+    "train_reach": "python bench/train_reach.py",
+    "eval": "python bench/eval.py",
+    "sweep": "python bench/sweep.py",
+}
+
+
+def load(name: str) -> pd.DataFrame | None:
+    path = BENCH / f"{name}.jsonl"
+    if not path.exists():
+        return None
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.startswith("{")]
+    return pd.DataFrame(rows) if rows else None
+
+
+def env_table(df: pd.DataFrame) -> str:
+    best = df.loc[df.groupby(["task", "action_space"])["steps_per_s"].idxmax()]
+    pivot = df.pivot_table(index=["task", "action_space"], columns="n_envs", values="steps_per_s").round(0).astype(int)
+    pivot.columns = [f"N={c}" for c in pivot.columns]
+    best = best.set_index(["task", "action_space"])
+    pivot["best N: fraction of bound"] = best["fraction_of_bound"]
+    bounds = df.groupby(["task", "n_envs"])["bound_steps_per_s"].first().unstack().astype(int)
+    bounds.columns = [f"N={c}" for c in bounds.columns]
+    return ("Policy steps per second of the batched TorchRL env (random actions):\n\n" + pivot.reset_index().to_markdown(index=False)
+            + "\n\nPhysics bound (mujoco.rollout, same scene and substeps, 2 threads, constant controls), policy steps/s:\n\n"
+            + bounds.reset_index().to_markdown(index=False))
+
+
+def main() -> None:
+    machine = "2 cores, 24 GiB, no GPU (the project's development machine)"
+    parts = ["# Benchmarks", "", f"Measured on {machine}. Regenerate: run the commands below, then "
+             "`python scripts/render_benchmarks.py`. Raw JSON lines: `docs/bench/`.", ""]
+    for name, command in COMMANDS.items():
+        df = load(name)
+        parts += [f"## {name}", "", f"`{command}`", ""]
+        if df is None:
+            parts += ["Not measured yet.", ""]
+            continue
+        parts += [env_table(df) if name == "env_throughput" else df.to_markdown(index=False), ""]
+    (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
+
+
+if __name__ == "__main__":
+    main()
