@@ -10,6 +10,20 @@ from omegaconf import DictConfig
 
 from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
+FAILURES = "failed_jobs.txt"
+#: The failed jobs of the last multirun in this process (the CLI exits non-zero when there are any).
+FAILED_JOBS: list[str] = []
+
+
+def record_failure(description: str) -> None:
+    """Called by a multirun job that failed: note it in the sweep folder."""
+    from hydra.core.hydra_config import HydraConfig
+
+    sweep_dir = Path(HydraConfig.get().sweep.dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    with open(sweep_dir / FAILURES, "a") as f:
+        f.write(description.replace("\n", " ") + "\n")
+
 
 class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
@@ -26,10 +40,12 @@ class MlflowSweepCallback(Callback):
         self._run = (client, run.info.run_id)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        failures = Path(config.hydra.sweep.dir) / FAILURES
+        FAILED_JOBS[:] = failures.read_text().splitlines() if failures.exists() else []
         if getattr(self, "_run", None) is None:
             return
         client, run_id = self._run
-        retry(client.set_terminated, run_id, "FINISHED")
+        retry(client.set_terminated, run_id, "FAILED" if FAILED_JOBS else "FINISHED")
         os.environ.pop(PARENT_ENV, None)
 
 

@@ -13,11 +13,16 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import stages as stage_registry
+from pipeline.callbacks import FAILED_JOBS, record_failure
 from pipeline.compose import CONF_DIR, normalize_overrides
 from pipeline.config import ConfigError, validate
 from pipeline.tracking import Tracker
 
 log = logging.getLogger("pipeline")
+
+
+def _job_name() -> str:
+    return " ".join(HydraConfig.get().overrides.task)
 
 
 def _is_multirun() -> bool:
@@ -90,17 +95,20 @@ def _entry(names: list[str] | None):
         except ConfigError as error:
             # Bad input: say so plainly, before any work, and fail the job.
             print(f"config error: {error}", file=sys.stderr)
-            if _is_multirun():
-                return None
-            sys.exit(2)
-        except Exception:
+            if not _is_multirun():
+                sys.exit(2)
+            record_failure(f"{_job_name()}: config error: {error}")
+        except Exception as error:
             if not _is_multirun():
                 raise
             # A failed job is marked FAILED in MLflow (by the Tracker) and logged; the sweep goes on.
             log.error("job failed:\n%s", traceback.format_exc())
-            return None
+            record_failure(f"{_job_name()}: {error!r}")
 
     main()
+    if FAILED_JOBS:
+        print(f"{len(FAILED_JOBS)} job(s) of the multirun failed:\n  " + "\n  ".join(FAILED_JOBS), file=sys.stderr)
+        sys.exit(1)
 
 
 def main() -> None:

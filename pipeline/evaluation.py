@@ -98,6 +98,7 @@ def load_policy(cfg, run_dir) -> Policy:
     from torchrl.data import Bounded
     from pipeline.envs.factory import make_action_space, make_task
 
+    torch.set_num_threads(1)  # batches of a few dozen observations: one thread is fastest, and never stalls
     path = Path(run_dir) / "checkpoint.pt"
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}: run the train stage first")

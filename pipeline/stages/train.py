@@ -16,13 +16,26 @@ import torch
 from torchrl.collectors import Collector
 
 from pipeline import checkpoint
-from pipeline.config import Config
+from pipeline.config import Config, ConfigError
 from pipeline.envs.factory import make_sim_env
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
 from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, build_agent
 
 CHECKPOINT = "checkpoint.pt"
+
+
+def fingerprint(cfg: Config) -> str:
+    """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
+    (the budget train.frames may grow; evaluation, tracking and paths may change)."""
+    import hashlib
+    import json
+
+    from omegaconf import OmegaConf
+
+    setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def grid_evaluator(cfg: Config):
@@ -61,6 +74,9 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     path = run_dir / CHECKPOINT
     if path.exists():
         state = checkpoint.load(path)
+        if state.get("fingerprint") != fingerprint(cfg):
+            raise ConfigError(f"{run_dir} holds a checkpoint of a different setup (task, action space, controller, sim, dr or "
+                              f"seed differ); delete the folder or choose another paths.root to start afresh")
         actor.load_state_dict(state["actor"]), critic.load_state_dict(state["critic"])
         optimizer.load_state_dict(state["optimizer"])
         vec_env.load_state_dict(state["env"])
@@ -122,7 +138,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             checkpoint.save(path, {
                 "actor": actor.state_dict(), "critic": critic.state_dict(), "optimizer": optimizer.state_dict(),
                 "env": vec_env.state_dict(), "torch_rng": torch.get_rng_state(), "returns": stats.returns,
-                "iteration": iteration, "frames": frames, "seconds": seconds,
+                "iteration": iteration, "frames": frames, "seconds": seconds, "fingerprint": fingerprint(cfg),
             })
     progress.close()
     collector.shutdown()

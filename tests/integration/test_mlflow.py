@@ -114,6 +114,9 @@ def test_failed_job_is_marked_failed_and_others_finish(sweep, tmp_path):
     status = {r.info.run_name: r.info.status for r in children}
     assert status == {"reach/jv/seed0": "FINISHED", "reach/cv/seed0": "FAILED"}, output(result)
     assert len(parents) == 1 and all(r.data.tags[PARENT] == parents[0].info.run_id for r in children)
+    # The sweep went on, but it did fail: the parent run says so and the command exits non-zero.
+    assert parents[0].info.status == "FAILED"
+    assert result.returncode == 1, output(result)
     text = result.stdout + result.stderr
     assert "cv.parquet" in text, output(result)  # the failure is reported, naming the missing file
     # The job that succeeded computed its metrics from the log.
