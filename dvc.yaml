@@ -1,6 +1,7 @@
 # The study as a DVC pipeline: per (task, action space, seed) train -> eval_sim -> eval_real ->
 # replay -> metrics, then one report. `dvc repro` reruns only what changed (code, conf/, params).
-# Budgets and the study's extent are in params.yaml.
+# Budgets and the study's extent are in params.yaml. The commands call `python`: activate the
+# project's environment first (`source .venv/bin/activate`).
 stages:
   train:
     matrix:
@@ -9,12 +10,13 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.train task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} train.frames=${study.frames} tracking.enabled=${study.tracking} train.progress=log
+      paths.root=${study.root} train.frames=${study.frames} tracking.enabled=${study.tracking} train.progress=log ${study.overrides}
     deps:
       - pipeline
       - conf
     params:
       - study.frames
+      - study.overrides
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/checkpoint.pt
     plots:
@@ -30,13 +32,14 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.eval_sim task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking}
+      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking} ${study.overrides}
     deps:
       - pipeline
       - conf
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/checkpoint.pt
     params:
       - study.eval_episodes
+      - study.overrides
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/eval_sim.parquet
 
@@ -48,7 +51,7 @@ stages:
     cmd: >-
       python -m pipeline.stages.eval_real task=${item.task} action_space=${item.action_space} seed=${item.seed}
       paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking}
-      real.select_top_k=${study.select_top_k} real.select_seeds=[0,1,2,3,4]
+      real.select_top_k=${study.select_top_k} real.select_seeds=[0,1,2,3,4] ${study.overrides}
     deps:
       - pipeline
       - conf
@@ -63,6 +66,7 @@ stages:
     params:
       - study.eval_episodes
       - study.select_top_k
+      - study.overrides
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/eval_real.parquet
 
@@ -73,7 +77,9 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.replay task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} tracking.enabled=${study.tracking}
+      paths.root=${study.root} tracking.enabled=${study.tracking} ${study.overrides}
+    params:
+      - study.overrides
     deps:
       - pipeline
       - conf
@@ -88,7 +94,9 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.metrics task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} tracking.enabled=${study.tracking}
+      paths.root=${study.root} tracking.enabled=${study.tracking} ${study.overrides}
+    params:
+      - study.overrides
     deps:
       - pipeline
       - conf

@@ -9,3 +9,4 @@ study:
   eval_episodes: 27        # eval.episodes
   select_top_k: 3          # the best 3 of 5 seeds by final reward go to the real robot
   tracking: true           # log to MLflow (tracking.enabled)
+  overrides: ""            # more Hydra overrides for every stage, e.g. "task.ppo.n_envs=64 sim.n_threads=1"

@@ -4,7 +4,8 @@
 
 - smoke: all 26 (task, action space) combinations at tiny budgets (`+sweep=smoke`);
 - reach_13x1: reach x 13 action spaces x seed 0 at the default budget, every stage;
-- push_jv_1: push x jv x seed 0 at the default budget (push runs cost more than reach runs);
+- push_jv_1: push x jv x seed 0 at --push-frames (push runs cost more than reach runs: bigger
+  network, longer episodes), scaled to the default budget per frame;
 and an extrapolation line for the paper's sweep (13 x 2 x 5 runs) from the measured per-run times.
 
     python bench/sweep.py --root outputs/sample   # keeps the runs (the README's table comes from them)
@@ -36,6 +37,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="the smoke sweep only")
     parser.add_argument("--root", default=None, help="keep the runs under this paths.root (default: a temporary folder)")
     parser.add_argument("--jobs", type=int, default=1, help="parallel jobs (hydra.launcher.n_jobs)")
+    parser.add_argument("--push-frames", type=int, default=200_000, help="training budget of the push sample run")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.root or tmp)
@@ -46,9 +48,16 @@ def main() -> None:
             return
         reach = timed_multirun([f"action_space={SPACES}", "task=reach", "seed=0", f"paths.root={root}", tracking], 13, "reach_13x1", args.jobs)
         print(json.dumps(reach), flush=True)
-        push = timed_multirun(["action_space=jv", "task=push", "seed=0", f"paths.root={root}", tracking], 1, "push_jv_1", args.jobs)
+        from pipeline.compose import load_config
+
+        default_frames = load_config([]).train.frames
+        push = timed_multirun(["action_space=jv", "task=push", "seed=0", f"paths.root={root}", tracking,
+                               f"train.frames={args.push_frames}"], 1, f"push_jv_1 at {args.push_frames} frames", args.jobs)
         print(json.dumps(push), flush=True)
-        total = 65 * reach["per_run_s"] + 65 * push["per_run_s"]
+        push_per_run = push["per_run_s"] * default_frames / args.push_frames
+        print(json.dumps({"sweep": f"push run at the default {default_frames} frames (scaled per frame)", "runs": 1,
+                          "wall_s": round(push_per_run), "per_run_s": round(push_per_run), "jobs": args.jobs}), flush=True)
+        total = 65 * reach["per_run_s"] + 65 * push_per_run
         print(json.dumps({"sweep": "paper (extrapolated: 65 reach runs x reach per-run time + 65 push runs x push per-run time, one job at a time)",
                           "runs": 130, "wall_s": round(total), "per_run_s": None, "jobs": args.jobs}), flush=True)
 

@@ -17,7 +17,7 @@ stages: [train, eval_sim, eval_real, replay, metrics]
 train:
   frames: 1_500_000       # the training budget, environment steps summed over worlds
   checkpoint_every: 10    # PPO iterations between checkpoints (a killed run resumes from the last)
-  eval_every: 5           # PPO iterations between evaluations on the reach goal grid (train.csv: sr_grid)
+  eval_every: 10          # PPO iterations between evaluations on the reach goal grid (train.csv: sr_grid)
   torch_threads: 2
   progress: auto          # auto: a bar on a terminal, log lines otherwise; bar | log | none
 
@@ -43,7 +43,8 @@ hydra:
     study:
       _target_: pipeline.callbacks.StudyCallback
   launcher:
-    n_jobs: 2             # parallel jobs of a multirun (each uses sim.n_threads + train.torch_threads threads)
+    n_jobs: 1             # parallel jobs of a multirun; each already uses sim.n_threads + train.torch_threads
+                          # threads, so on 2 cores one job at a time is fastest (compare: bench/sweep.py --quick --jobs 1 vs --jobs 2)
   run:
     dir: ${paths.run_dir}/hydra
   sweep:

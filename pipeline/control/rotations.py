@@ -12,6 +12,17 @@ import numpy as np
 _EPS = 1e-9
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis; np.cross's generality costs more than the arithmetic at our sizes."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.sum(x * x, axis=-1, keepdims=True))
+
+
 def to_6d(rotation: np.ndarray) -> np.ndarray:
     """First two columns of R, concatenated: (..., 3, 3) -> (..., 6)."""
     return np.concatenate([rotation[..., :, 0], rotation[..., :, 1]], axis=-1)
@@ -24,16 +35,18 @@ def from_6d(x6: np.ndarray) -> np.ndarray:
     output can never produce NaN.
     """
     a1, a2 = x6[..., :3], x6[..., 3:6]
-    n1 = np.linalg.norm(a1, axis=-1, keepdims=True)
+    n1 = _norm(a1)
     b1 = np.where(n1 > _EPS, a1 / np.maximum(n1, _EPS), np.array([1.0, 0.0, 0.0]))
     a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
-    n2 = np.linalg.norm(a2, axis=-1, keepdims=True)
-    fallback = np.cross(b1, np.array([0.0, 0.0, 1.0]))
-    fallback = np.where(np.linalg.norm(fallback, axis=-1, keepdims=True) > 1e-6, fallback, np.cross(b1, np.array([0.0, 1.0, 0.0])))
-    fallback /= np.linalg.norm(fallback, axis=-1, keepdims=True)
-    b2 = np.where(n2 > _EPS, a2 / np.maximum(n2, _EPS), fallback)
-    b3 = np.cross(b1, b2)
-    return np.stack([b1, b2, b3], axis=-1)
+    n2 = _norm(a2)
+    b2 = a2 / np.maximum(n2, _EPS)
+    degenerate = n2[..., 0] <= _EPS
+    if np.any(degenerate):  # rare: any unit vector orthogonal to b1 will do
+        c1 = b1[degenerate]
+        fallback = cross(c1, np.array([0.0, 0.0, 1.0]))
+        fallback = np.where(_norm(fallback) > 1e-6, fallback, cross(c1, np.array([0.0, 1.0, 0.0])))
+        b2[degenerate] = fallback / _norm(fallback)
+    return np.stack([b1, b2, cross(b1, b2)], axis=-1)
 
 
 def log_map(rotation: np.ndarray) -> np.ndarray:
@@ -68,7 +81,7 @@ def log_map(rotation: np.ndarray) -> np.ndarray:
 
 def exp_map(rotvec: np.ndarray) -> np.ndarray:
     """R = exp([rotvec]x) by Rodrigues' formula, the inverse of log_map: (..., 3) -> (..., 3, 3)."""
-    angle = np.linalg.norm(rotvec, axis=-1)[..., None, None]
+    angle = _norm(rotvec)[..., None]
     axis = rotvec / np.maximum(angle[..., 0], _EPS)
     zeros = np.zeros_like(axis[..., 0])
     skew = np.stack(

@@ -154,7 +154,7 @@ class PandaVecEnv:
             "integrator": None if self.action_space.integrator.previous is None else self.action_space.integrator.previous.copy(),
             "goal": self.goal.copy(), "steps": self.steps.copy(), "previous_action": self.previous_action.copy(),
             "obs": self.obs.copy(), "fresh": self._fresh.copy(), "history": self._history,
-            "rng": self.rng.bit_generator.state,
+            "rng": self.rng.bit_generator.state, "unstable_total": self.unstable_total,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -165,6 +165,7 @@ class PandaVecEnv:
         self.previous_action, self.obs = state["previous_action"].copy(), state["obs"].copy()
         self._fresh, self._history = state["fresh"].copy(), state["history"]
         self.rng.bit_generator.state = state["rng"]
+        self.unstable_total = int(state.get("unstable_total", 0))
         self.fb = self._feedback()
         self._restored = True
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from pipeline.control.rotations import cross
 from pipeline.robot.limits import N_JOINTS
 
 
@@ -81,6 +82,6 @@ class PandaKinematics:
         tcp = tool[:, :3, 3]
         axes, origins = frames[:, :, :3, 2], frames[:, :, :3, 3]
         jacobian = np.empty((n, 6, N_JOINTS))
-        jacobian[:, :3] = np.swapaxes(np.cross(axes, tcp[:, None, :] - origins), 1, 2)
+        jacobian[:, :3] = np.swapaxes(cross(axes, tcp[:, None, :] - origins), 1, 2)
         jacobian[:, 3:] = np.swapaxes(axes, 1, 2)
         return EndEffectorState(tcp.copy(), tool[:, :3, :3].copy(), jacobian)

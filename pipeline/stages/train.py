@@ -88,7 +88,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         return
 
     collector = Collector(env, actor, frames_per_batch=frames_per_batch,
-                          total_frames=(iterations - start_iteration) * frames_per_batch, trust_policy=True)
+                          total_frames=(iterations - start_iteration) * frames_per_batch, trust_policy=True,
+                          auto_register_policy_transforms=False)
     if start_iteration:
         # Building the collector draws from torch's RNG (it probes the policy and env): restore the RNG
         # after it, so the resumed run samples exactly what the uninterrupted one would have.
@@ -128,7 +129,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "success": float(successes.mean()) if episodes else float("nan"),
             "sr_grid": sr_grid if evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations) else float("nan"),
             "episodes": episodes, "unstable": vec_env.unstable_total,
-            "loss_objective": float(losses["loss_objective"]), "loss_critic": float(losses["loss_critic"]),
+            "loss_objective": float(losses["loss_objective"].detach()), "loss_critic": float(losses["loss_critic"].detach()),
             "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
         }
         train_log.append(row)
