@@ -9,6 +9,7 @@ frames_to_95/seconds_to_95 are null when 95% was never reached within the budget
     python bench/train_reach.py                 # jv, oi_delta_jv, mi_delta_jv, jp, cv x seeds 0-2
     python bench/train_reach.py --quick         # jv, seed 0
     python bench/train_reach.py --spaces jv --seeds 0 1 --frames 1000000
+    python bench/train_reach.py --root outputs/sample   # reuse runs already there, train (and keep) the rest
 """
 from __future__ import annotations
 
@@ -27,7 +28,11 @@ from pipeline.compose import compose_config
 def measure(space: str, seed: int, root: Path, frames: int | None) -> dict:
     overrides = [f"action_space={space}", f"seed={seed}", "stages=[train]", "tracking=none", "train.progress=none",
                  f"paths.root={root}"] + ([f"train.frames={frames}"] if frames else [])
-    run_dir = run_stages(compose_config(overrides))
+    cfg = compose_config(overrides)
+    run_dir = Path(cfg.paths.run_dir)
+    finished = run_dir / "train.csv"
+    if not (finished.exists() and pd.read_csv(finished)["frames"].max() >= cfg.train.frames):
+        run_stages(cfg)  # trains, or resumes an unfinished run
     log = pd.read_csv(run_dir / "train.csv")
     graded = log.dropna(subset=["sr_grid"])
     reached = graded[graded["sr_grid"] >= 0.95]
@@ -49,12 +54,13 @@ def main() -> None:
     parser.add_argument("--spaces", nargs="+", default=["jv", "oi_delta_jv", "mi_delta_jv", "jp", "cv"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--frames", type=int, default=None, help="training budget (default: the config's train.frames)")
+    parser.add_argument("--root", default=None, help="paths.root of the runs: reuse finished ones, keep new ones (default: a temporary folder)")
     args = parser.parse_args()
     spaces, seeds = (["jv"], [0]) if args.quick else (args.spaces, args.seeds)
-    with tempfile.TemporaryDirectory() as root:
+    with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:
             for seed in seeds:
-                print(json.dumps(measure(space, seed, Path(root), args.frames)), flush=True)
+                print(json.dumps(measure(space, seed, Path(args.root or tmp), args.frames)), flush=True)
 
 
 if __name__ == "__main__":

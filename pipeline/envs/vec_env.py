@@ -136,10 +136,7 @@ class PandaVecEnv:
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
             done |= unstable
-            kept_obs = obs.copy()
-            self.fb = next_fb
-            self.reset(unstable)
-            obs = kept_obs
+            self.reset(unstable)  # new episodes in those worlds; this step still returns the kept obs
             next_fb = self.fb
         record["unstable"] = unstable
         self.fb = next_fb
