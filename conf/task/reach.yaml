@@ -4,7 +4,7 @@ episode_steps: 120          # 2 s at 60 Hz
 success_epsilon: 0.03       # m, end effector to goal at episode end
 init_noise: 0.05            # rad, uniform noise on q_def at episode start
 goal_low: [0.3, -0.35, 0.15]   # m, goal sampling box (robot base frame)
-goal_high: [0.7, 0.35, 0.6]
+goal_high: [0.65, 0.35, 0.6]   # x <= 0.65: with 0.7 the far corner sat at the edge of the arm's reach
 eval_grid: [3, 3, 3]        # evaluation goals: a grid spanning the goal box
 network: [512, 256, 128, 64]        # the paper's reach MLP (policy and value)
 torque_extra_layers: [1024, 1024]   # jt gets two more layers, as the paper's
@@ -20,7 +20,7 @@ rewards:
 ppo:
   n_envs: 128
   steps_per_env: 32         # frames per batch = n_envs * steps_per_env
-  epochs: 4
+  epochs: 3                 # PPO updates dominate the wall time (bench/train_reach.py measures both)
   minibatches: 2
   lr: 3.0e-4
   gamma: 0.98
