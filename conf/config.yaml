@@ -8,7 +8,7 @@ defaults:
   - dr: box
   - real: twin
   - tracking: mlflow
-  - override hydra/launcher: joblib
+  - override hydra/launcher: parallel
   - _self_
 
 seed: 0
@@ -28,6 +28,12 @@ eval:
   video_episodes: 2
   video_fps: 30
 
+sweep:                    # set by conf/sweep/*.yaml (+sweep=NAME)
+  name: none
+  finish: false           # after the multirun: finish_stages for every run (the best real.select_top_k go to the robot)
+  finish_stages: [eval_real, replay, metrics]
+  report: false           # after the multirun: the report
+
 report:
   out_dir: ${paths.root}/report
   robustness_glob: ${paths.root}/velocity_limits/*/runs   # the velocity-limit sweep's run roots
@@ -42,9 +48,6 @@ hydra:
       _target_: pipeline.callbacks.MlflowSweepCallback
     study:
       _target_: pipeline.callbacks.StudyCallback
-  launcher:
-    n_jobs: 1             # parallel jobs of a multirun; each already uses sim.n_threads + train.torch_threads
-                          # threads, so on 2 cores one job at a time is fastest (compare: bench/sweep.py --quick --jobs 1 vs --jobs 2)
   run:
     dir: ${paths.run_dir}/hydra
   sweep:

@@ -11,22 +11,31 @@ from omegaconf import DictConfig
 from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
 FAILURES = "failed_jobs.txt"
-#: The failed jobs of the last multirun in this process (the CLI exits non-zero when there are any).
-FAILED_JOBS: list[str] = []
+#: The sweep folder of the multirun this process launched (set when it starts).
+SWEEP: dict[str, Path] = {}
 
 
-def record_failure(description: str) -> None:
-    """Called by a multirun job that failed: note it in the sweep folder."""
-    from hydra.core.hydra_config import HydraConfig
+def record_failure(description: str, sweep_dir: Path | None = None) -> None:
+    """A multirun job, or the study's finishing phase, failed: note it in the sweep folder."""
+    if sweep_dir is None:
+        from hydra.core.hydra_config import HydraConfig
 
-    sweep_dir = Path(HydraConfig.get().sweep.dir)
+        sweep_dir = Path(HydraConfig.get().sweep.dir)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     with open(sweep_dir / FAILURES, "a") as f:
         f.write(description.replace("\n", " ") + "\n")
 
 
+def failed_jobs() -> list[str]:
+    """What failed in the multirun this process launched (the CLI exits non-zero if anything did)."""
+    path = SWEEP.get("dir", Path("/nonexistent")) / FAILURES
+    return path.read_text().splitlines() if path.exists() else []
+
+
 class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        SWEEP["dir"] = Path(config.hydra.sweep.dir)
+        (SWEEP["dir"] / FAILURES).unlink(missing_ok=True)  # a rerun of a sweep starts with a clean slate
         if not config.tracking.enabled:
             return
         from mlflow.tracking import MlflowClient
@@ -40,12 +49,10 @@ class MlflowSweepCallback(Callback):
         self._run = (client, run.info.run_id)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        failures = Path(config.hydra.sweep.dir) / FAILURES
-        FAILED_JOBS[:] = failures.read_text().splitlines() if failures.exists() else []
         if getattr(self, "_run", None) is None:
             return
         client, run_id = self._run
-        retry(client.set_terminated, run_id, "FAILED" if FAILED_JOBS else "FINISHED")
+        retry(client.set_terminated, run_id, "FAILED" if failed_jobs() else "FINISHED")
         os.environ.pop(PARENT_ENV, None)
 
 
@@ -86,19 +93,29 @@ class StudyCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         import logging
 
+        log = logging.getLogger("pipeline.study")
+        sweep_dir = Path(config.hydra.sweep.dir)
+        try:
+            self._finish(config, sweep_dir, log)
+        except Exception as error:  # Hydra would only warn: make the multirun fail visibly instead
+            log.exception("the study's finishing phase failed")
+            record_failure(f"finishing phase: {error!r}", sweep_dir)
+
+    @staticmethod
+    def _finish(config: DictConfig, sweep_dir: Path, log) -> None:
         from joblib import Parallel, delayed
 
-        log = logging.getLogger("pipeline.study")
-        sweep = config.get("sweep", {})
-        listing = Path(config.hydra.sweep.dir) / RUN_LIST
+        sweep = config.sweep
+        listing = sweep_dir / RUN_LIST
         run_dirs = sorted(set(listing.read_text().split())) if listing.exists() else []
-        if sweep.get("finish", False) and run_dirs:
+        if sweep.finish and run_dirs:
             log.info("finishing %d runs: %s", len(run_dirs), ", ".join(sweep.finish_stages))
             errors = Parallel(n_jobs=config.hydra.launcher.get("n_jobs", 1))(
                 delayed(_finish_run)(d, list(sweep.finish_stages), os.environ.get(PARENT_ENV)) for d in run_dirs)
             for error in filter(None, errors):
                 log.error("finishing failed: %s", error)
-        if sweep.get("report", False):
+                record_failure(f"finishing {error}", sweep_dir)
+        if sweep.report:
             from pipeline.stages.report import run_report
 
             run_report(config.paths.root, config.report.out_dir, config.report.robustness_glob)

@@ -13,7 +13,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import stages as stage_registry
-from pipeline.callbacks import FAILED_JOBS, record_failure
+from pipeline.callbacks import failed_jobs, record_failure
 from pipeline.compose import CONF_DIR, normalize_overrides
 from pipeline.config import ConfigError, validate
 from pipeline.tracking import Tracker
@@ -106,8 +106,9 @@ def _entry(names: list[str] | None):
             record_failure(f"{_job_name()}: {error!r}")
 
     main()
-    if FAILED_JOBS:
-        print(f"{len(FAILED_JOBS)} job(s) of the multirun failed:\n  " + "\n  ".join(FAILED_JOBS), file=sys.stderr)
+    failures = failed_jobs()
+    if failures:
+        print(f"{len(failures)} part(s) of the multirun failed:\n  " + "\n  ".join(failures), file=sys.stderr)
         sys.exit(1)
 
 

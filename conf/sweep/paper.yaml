@@ -4,9 +4,6 @@
 # Each job trains and evaluates in simulation; when the multirun ends, the best 3 of 5 seeds per
 # (task, action space) by final training reward are evaluated on the real robot, every run gets its
 # metrics, and the report is written (pipeline.callbacks.StudyCallback).
-defaults:
-  - override /hydra/launcher: joblib
-
 stages: [train, eval_sim]
 real:
   select_top_k: 3

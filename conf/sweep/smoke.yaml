@@ -1,9 +1,6 @@
 # @package _global_
 # All 26 (task, action space) combinations, one seed, tiny budgets: does everything run?
 #   python -m pipeline -m +sweep=smoke
-defaults:
-  - override /hydra/launcher: joblib
-
 train:
   frames: 2048
   eval_every: 1

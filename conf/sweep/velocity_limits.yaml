@@ -4,7 +4,6 @@
 # Each velocity limit gets its own root, outputs/velocity_limits/vf<value>/, so its runs do not
 # overwrite the main study's; the report reads them through report.robustness_glob.
 defaults:
-  - override /hydra/launcher: joblib
   - override /task: push
 
 paths:

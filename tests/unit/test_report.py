@@ -103,8 +103,8 @@ def study(tmp_path_factory):
 
 def tex_table() -> tuple[dict, dict]:
     """Every (task, label, column) cell of the paper's table: value (mean, std) and bold flag."""
-    if not TEX.is_file():
-        pytest.skip(f"{TEX} not available")
+    # The paper's source lies in the project's shared/ folder, beside the repo (CI has it too).
+    assert TEX.is_file(), f"{TEX} not found: the transcription is checked against the paper's source"
     body = TEX.read_text().split(r"\label{tab:sim2real}")[1].split(r"\bottomrule")[0].split(r"\midrule", 1)[1]
     values, bold = {}, {}
     for line in body.splitlines():
