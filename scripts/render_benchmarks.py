@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "docs" / "bench"
 COMMANDS = {
     "env_throughput": "python bench/env_throughput.py",
-    "train_reach": "python bench/train_reach.py --spaces jv   # the default adds oi_delta_jv, mi_delta_jv, jp, cv",
+    "train_reach": "python bench/train_reach.py --spaces jv; python bench/train_reach.py --spaces oi_delta_jv mi_delta_jv jp cv --seeds 0",
     "eval": "python bench/eval.py",
     "sweep": "python bench/sweep.py",
 }
