@@ -41,6 +41,7 @@ class SimBackend:
         self.impedance = impedance
         impedance.configure_actuators(model)
         self.model = model
+        self.per_world_models = per_world_models
         self.models = [copy.deepcopy(model) for _ in range(n_worlds)] if per_world_models else [model] * n_worlds
         self.nq, self.nv = model.nq, model.nv
         self.max_joint_speed = max_joint_speed
@@ -97,7 +98,7 @@ class SimBackend:
     def state_dict(self) -> dict:
         state = {"state": self.state.copy(), "q_d": self.targets.q_d.copy(), "applied_tau": self.applied_tau.copy(),
                  "controller_tau": self.controller_tau.copy()}
-        if self.models[0] is not self.models[-1] or self.n_worlds == 1:
+        if self.per_world_models:  # the randomised box parameters are part of the worlds' state
             state["body_mass"] = np.array([m.body_mass.copy() for m in self.models])
             state["body_inertia"] = np.array([m.body_inertia.copy() for m in self.models])
             state["geom_friction"] = np.array([m.geom_friction.copy() for m in self.models])

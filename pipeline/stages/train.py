@@ -120,14 +120,15 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         now = time.time()
         elapsed, tick = now - tick, now
         seconds += elapsed
-        if evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations):
+        graded = evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations)
+        if graded:
             sr_grid = evaluate_grid(actor_head)
         row = {
             "iteration": iteration, "frames": frames,
             "er_mean": float(returns.mean()) if episodes else float("nan"),
             "er_std": float(returns.std()) if episodes > 1 else float("nan"),
             "success": float(successes.mean()) if episodes else float("nan"),
-            "sr_grid": sr_grid if evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations) else float("nan"),
+            "sr_grid": sr_grid if graded else float("nan"),
             "episodes": episodes, "unstable": vec_env.unstable_total,
             "loss_objective": float(losses["loss_objective"].detach()), "loss_critic": float(losses["loss_critic"].detach()),
             "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
