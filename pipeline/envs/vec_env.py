@@ -17,6 +17,10 @@ from pipeline.robot.kinematics import PandaKinematics
 from pipeline.robot.limits import N_JOINTS
 
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+# No valid state of the arm or the box is this many metres or rad/s from zero; a blown-up world can stay
+# finite in float64 for a few steps (a box flung off at 1e10 m/s), but not within this bound, which
+# float32 (the policy's dtype) holds with room to spare.
+OBSERVATION_BOUND = 1e6
 
 
 @dataclass
@@ -131,7 +135,7 @@ class PandaVecEnv:
         done = self.steps >= self.episode_steps
         # A world that blew up ends its episode with the last finite observation and no reward, and is
         # reset at once so that no NaN ever reaches the policy or the learner.
-        unstable |= ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(reward)
+        unstable |= ~np.all(np.abs(obs) < OBSERVATION_BOUND, axis=1) | ~np.isfinite(reward)  # NaN fails too
         if unstable.any():
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False

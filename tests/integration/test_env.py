@@ -293,6 +293,21 @@ def test_an_unstable_world_is_flagged_and_reset_while_the_others_go_on(task, spa
         env.close(), reference.close()
 
 
+def test_a_box_flung_off_is_flagged_before_the_observation_leaves_float32():
+    # The arm's speed check does not see the box: a box blown up by a contact is caught by the
+    # observation bound while its position is still finite in float64 (it would overflow in float32).
+    env = _env("push", "jt")
+    try:
+        env.reset()
+        env.backend.qvel[2, N_JOINTS : N_JOINTS + 3] = 1e12
+        result = env.step(np.zeros((N, N_JOINTS)))
+        np.testing.assert_array_equal(result.unstable, [False, False, True, False])
+        assert np.all(np.isfinite(result.obs.astype(np.float32)))
+        assert np.all(np.isfinite(env.backend.state[2])) and np.all(np.abs(env.obs[2]) < 10)
+    finally:
+        env.close()
+
+
 def test_the_sim_backend_flags_overspeed_and_nan():
     env = _env("reach", "jv")
     try:
