@@ -32,16 +32,21 @@ def load(name: str) -> pd.DataFrame | None:
 
 
 def env_table(df: pd.DataFrame) -> str:
-    best = df.loc[df.groupby(["task", "action_space"])["steps_per_s"].idxmax()]
-    pivot = df.pivot_table(index=["task", "action_space"], columns="n_envs", values="steps_per_s").round(0).astype(int)
-    pivot.columns = [f"N={c}" for c in pivot.columns]
-    best = best.set_index(["task", "action_space"])
-    pivot["best N: fraction of bound"] = best["fraction_of_bound"]
-    bounds = df.groupby(["task", "n_envs"])["bound_steps_per_s"].first().unstack().astype(int)
+    keys = ["task", "action_space"]
+    rates = df.pivot_table(index=keys, columns="n_envs", values="steps_per_s").round(0).astype(int)
+    rates.columns = [f"N={c}" for c in rates.columns]
+    fractions = df.pivot_table(index=keys, columns="n_envs", values="fraction_of_bound")
+    fractions.columns = [f"N={c}" for c in fractions.columns]
+    best = df.loc[df.groupby(keys)["fraction_of_bound"].idxmax()].set_index(keys)
+    fractions["best"] = [f"{f:.3f} (N={n})" for f, n in zip(best["fraction_of_bound"], best["n_envs"])]
+    # Each space's bound is measured beside it; the table gives the median over the spaces.
+    bounds = df.groupby(["task", "n_envs"])["bound_steps_per_s"].median().unstack().astype(int)
     bounds.columns = [f"N={c}" for c in bounds.columns]
-    return ("Policy steps per second of the batched TorchRL env (random actions):\n\n" + pivot.reset_index().to_markdown(index=False)
-            + "\n\nPhysics bound (mujoco.rollout, same scene and substeps, 2 threads, constant controls), policy steps/s:\n\n"
-            + bounds.reset_index().to_markdown(index=False))
+    return ("Policy steps per second of the batched TorchRL env (random actions):\n\n" + rates.reset_index().to_markdown(index=False)
+            + "\n\nFraction of the physics bound (the median ratio of alternating env and bound segments):\n\n"
+            + fractions.round(3).reset_index().to_markdown(index=False)
+            + "\n\nPhysics bound (mujoco.rollout, same scene and substeps, 2 threads, constant controls), policy steps/s,"
+            " median over the spaces' measurements:\n\n" + bounds.reset_index().to_markdown(index=False))
 
 
 def main() -> None:

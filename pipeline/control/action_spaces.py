@@ -41,6 +41,21 @@ class Feedback:
     tau: np.ndarray  # (N, 7) Nm: last applied joint torque without gravity compensation
     ee: EndEffectorState  # pose and Jacobian at q
 
+    def select(self, rows) -> "Feedback":
+        """The feedback of some worlds (a mask or indices), as copies."""
+        return Feedback(self.q[rows], self.dq[rows], self.tau[rows], self.ee.select(rows))
+
+    def with_rows(self, rows, fresh: "Feedback") -> "Feedback":
+        """A copy with the given worlds' rows replaced by `fresh` (rows for those worlds only)."""
+        def merged(old, new):
+            out = old.copy()
+            out[rows] = new
+            return out
+
+        ee = EndEffectorState(merged(self.ee.position, fresh.ee.position), merged(self.ee.rotation, fresh.ee.rotation),
+                              merged(self.ee.jacobian, fresh.ee.jacobian))
+        return Feedback(merged(self.q, fresh.q), merged(self.dq, fresh.dq), merged(self.tau, fresh.tau), ee)
+
 
 @dataclass
 class JointCommand:
@@ -161,15 +176,14 @@ class CartesianVelocity(BaseSpace):
         return -self.twist_limit, self.twist_limit
 
     def feedback(self, fb):
-        twist = np.einsum("nij,nj->ni", fb.ee.jacobian, fb.dq)
-        euler_rate = np.linalg.solve(rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), twist[:, 3:, None])[..., 0]
-        return np.concatenate([twist[:, :3], euler_rate], axis=-1)
+        twist = rotations.matvec(fb.ee.jacobian, fb.dq)
+        return np.concatenate([twist[:, :3], rotations.euler_rates(rotations.euler_xyz(fb.ee.rotation), twist[:, 3:])], axis=-1)
 
     def rate_bound(self):
         return np.array([CARTESIAN.a_trans] * 3 + [CARTESIAN.a_rot] * 3)
 
     def command(self, v_d, fb):
-        omega = np.einsum("nij,nj->ni", rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+        omega = rotations.matvec(rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
         return self._joint_velocity(np.concatenate([v_d[:, :3], omega], axis=-1), fb)
 
     def _joint_velocity(self, twist, fb) -> JointCommand:
@@ -199,20 +213,24 @@ class CartesianPosition(CartesianVelocity):
         return np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 6)
 
     def clip(self, v_d):
+        return self._clip_with_rotation(v_d)[0]
+
+    def _clip_with_rotation(self, v_d):
         # Keep the rotation part a valid 6D representation, so a multi-step target cannot drift off it.
         position = np.clip(v_d[:, :3], self.position_min, self.position_max)
-        return np.concatenate([position, rotations.to_6d(rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0)))], axis=-1)
+        rotation = rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0))
+        return np.concatenate([position, rotations.to_6d(rotation)], axis=-1), rotation
 
     def advance(self, reference, delta):
         # Gram-Schmidt in clip() can move a 6D entry up to about twice as far as its delta. Limit the
         # rotation step (geodesically, from the reference rotation) to the largest |delta| of the 6D
         # entries: every entry then moves at most that far, and the orientation target turns at most at
         # c * v_rot, as the step bound says.
-        v_d = self.clip(reference + delta)
+        v_d, rotation = self._clip_with_rotation(reference + delta)
         r_ref = rotations.from_6d(reference[:, 3:])
-        step = rotations.log_map(rotations.from_6d(v_d[:, 3:]) @ np.swapaxes(r_ref, -1, -2))
+        step = rotations.log_map(rotation @ rotations.transposed(r_ref))
         angle = np.linalg.norm(step, axis=-1, keepdims=True)
-        bound = np.max(np.abs(delta[:, 3:]), axis=-1, keepdims=True)
+        bound = np.abs(delta[:, 3:].T).max(axis=0)[:, None]  # a reduction across rows runs elementwise
         step = step * np.minimum(1.0, bound / np.maximum(angle, 1e-12))
         v_d[:, 3:] = rotations.to_6d(rotations.exp_map(step) @ r_ref)
         return v_d
@@ -220,7 +238,7 @@ class CartesianPosition(CartesianVelocity):
     def command(self, v_d, fb):
         rotation_d = rotations.from_6d(v_d[:, 3:])
         error = np.concatenate(
-            [v_d[:, :3] - fb.ee.position, rotations.log_map(rotation_d @ np.swapaxes(fb.ee.rotation, -1, -2))], axis=-1
+            [v_d[:, :3] - fb.ee.position, rotations.log_map(rotation_d @ rotations.transposed(fb.ee.rotation))], axis=-1
         )
         twist = np.clip(self.pose_gain * error, -self.twist_limit, self.twist_limit)
         return self._joint_velocity(twist, fb)
@@ -238,9 +256,10 @@ class Integrator:
         self.previous: np.ndarray | None = None
 
     def reset(self, v: np.ndarray, mask: np.ndarray) -> None:
-        if self.previous is None or self.previous.shape != v.shape:
-            self.previous = v.copy()
-        self.previous[mask] = v[mask]
+        """Start the masked worlds from v, their measured control variable (rows for those worlds)."""
+        if self.previous is None or self.previous.shape[0] != len(mask):
+            self.previous = np.zeros((len(mask),) + v.shape[1:])
+        self.previous[mask] = v
 
     def target(self, a: np.ndarray, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -291,8 +310,14 @@ class ActionSpace:
         return self.base.feedback(fb)
 
     def reset(self, fb: Feedback, mask: np.ndarray | None = None) -> None:
-        mask = np.ones(fb.q.shape[0], bool) if mask is None else mask
-        self.integrator.reset(self.base.feedback(fb), mask)
+        """Start the masked worlds (all by default) from their feedback; fb holds every world."""
+        n = fb.q.shape[0]
+        previous = self.integrator.previous
+        if mask is None or previous is None or previous.shape[0] != n:
+            mask = np.ones(n, bool)  # no earlier targets: every world starts from its feedback
+        mask = np.asarray(mask, bool)
+        # Only the reset worlds' feedback: the Cartesian spaces' feedback costs kinematics-level work.
+        self.integrator.reset(self.base.feedback(fb.select(mask)), mask)
 
     def __call__(self, a: np.ndarray, fb: Feedback) -> tuple[JointCommand, np.ndarray]:
         """Returns the command for the next policy step and the target v_d it realises."""

@@ -12,15 +12,35 @@ import numpy as np
 _EPS = 1e-9
 
 
+# Speed notes (the batched env calls these every step on (N, 3) and (N, 3, 3) arrays): a reduction over
+# a last axis of length 3 costs several times a few elementwise operations on its components, and
+# filling an empty array beats np.stack; so dot products go through einsum and matrices are filled.
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis; np.cross's generality costs more than the arithmetic at our sizes."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
+
+
+def matvec(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Batched matrix times vector, (..., m, n), (..., n) -> (..., m): matmul is 3x faster than einsum here."""
+    return (matrices @ vectors[..., None])[..., 0]
+
+
+def transposed(matrices: np.ndarray) -> np.ndarray:
+    """The batch's transposes, contiguous: matmul with a transposed view takes twice as long."""
+    return np.ascontiguousarray(np.swapaxes(matrices, -1, -2))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(x * x, axis=-1, keepdims=True))
+    return np.sqrt(_dot(x, x))[..., None]
 
 
 def to_6d(rotation: np.ndarray) -> np.ndarray:
@@ -36,8 +56,10 @@ def from_6d(x6: np.ndarray) -> np.ndarray:
     """
     a1, a2 = x6[..., :3], x6[..., 3:6]
     n1 = _norm(a1)
-    b1 = np.where(n1 > _EPS, a1 / np.maximum(n1, _EPS), np.array([1.0, 0.0, 0.0]))
-    a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
+    b1 = a1 / np.maximum(n1, _EPS)
+    if np.any(n1 <= _EPS):  # rare: a zero first vector stands for the x axis
+        b1[n1[..., 0] <= _EPS] = [1.0, 0.0, 0.0]
+    a2 = a2 - _dot(b1, a2)[..., None] * b1
     n2 = _norm(a2)
     b2 = a2 / np.maximum(n2, _EPS)
     degenerate = n2[..., 0] <= _EPS
@@ -46,22 +68,20 @@ def from_6d(x6: np.ndarray) -> np.ndarray:
         fallback = cross(c1, np.array([0.0, 0.0, 1.0]))
         fallback = np.where(_norm(fallback) > 1e-6, fallback, cross(c1, np.array([0.0, 1.0, 0.0])))
         b2[degenerate] = fallback / _norm(fallback)
-    return np.stack([b1, b2, cross(b1, b2)], axis=-1)
+    rotation = np.empty(x6.shape[:-1] + (3, 3))
+    rotation[..., 0], rotation[..., 1], rotation[..., 2] = b1, b2, cross(b1, b2)
+    return rotation
 
 
 def log_map(rotation: np.ndarray) -> np.ndarray:
     """Rotation vector (axis * angle) of R: (..., 3, 3) -> (..., 3)."""
-    trace = np.trace(rotation, axis1=-2, axis2=-1)
+    trace = rotation[..., 0, 0] + rotation[..., 1, 1] + rotation[..., 2, 2]
     cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
     angle = np.arccos(cos)
-    skew = np.stack(
-        [
-            rotation[..., 2, 1] - rotation[..., 1, 2],
-            rotation[..., 0, 2] - rotation[..., 2, 0],
-            rotation[..., 1, 0] - rotation[..., 0, 1],
-        ],
-        axis=-1,
-    )
+    skew = np.empty(rotation.shape[:-1])
+    skew[..., 0] = rotation[..., 2, 1] - rotation[..., 1, 2]
+    skew[..., 1] = rotation[..., 0, 2] - rotation[..., 2, 0]
+    skew[..., 2] = rotation[..., 1, 0] - rotation[..., 0, 1]
     sin = np.sin(angle)
     small = angle < 1e-6
     near_pi = np.pi - angle < 1e-4
@@ -80,19 +100,22 @@ def log_map(rotation: np.ndarray) -> np.ndarray:
 
 
 def exp_map(rotvec: np.ndarray) -> np.ndarray:
-    """R = exp([rotvec]x) by Rodrigues' formula, the inverse of log_map: (..., 3) -> (..., 3, 3)."""
-    angle = _norm(rotvec)[..., None]
-    axis = rotvec / np.maximum(angle[..., 0], _EPS)
-    zeros = np.zeros_like(axis[..., 0])
-    skew = np.stack(
-        [
-            np.stack([zeros, -axis[..., 2], axis[..., 1]], axis=-1),
-            np.stack([axis[..., 2], zeros, -axis[..., 0]], axis=-1),
-            np.stack([-axis[..., 1], axis[..., 0], zeros], axis=-1),
-        ],
-        axis=-2,
-    )
-    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * (skew @ skew)
+    """R = exp([rotvec]x) by Rodrigues' formula, the inverse of log_map: (..., 3) -> (..., 3, 3).
+
+    With the unit axis (x, y, z) and angle t: R = cos t I + sin t [axis]x + (1 - cos t) axis axis^T.
+    """
+    angle = np.sqrt(_dot(rotvec, rotvec))
+    axis = rotvec / np.maximum(angle, _EPS)[..., None]
+    c, s = np.cos(angle), np.sin(angle)
+    v = 1.0 - c
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
+    vx, vy, vz, sx, sy, sz = v * x, v * y, v * z, s * x, s * y, s * z
+    vxy, vxz, vyz = vx * y, vx * z, vy * z
+    rotation = np.empty(rotvec.shape[:-1] + (3, 3))
+    rotation[..., 0, 0], rotation[..., 0, 1], rotation[..., 0, 2] = c + vx * x, vxy - sz, vxz + sy
+    rotation[..., 1, 0], rotation[..., 1, 1], rotation[..., 1, 2] = vxy + sz, c + vy * y, vyz - sx
+    rotation[..., 2, 0], rotation[..., 2, 1], rotation[..., 2, 2] = vxz - sy, vyz + sx, c + vz * z
+    return rotation
 
 
 def euler_xyz(rotation: np.ndarray) -> np.ndarray:
@@ -111,14 +134,26 @@ def euler_xyz(rotation: np.ndarray) -> np.ndarray:
 def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
     """E(roll, pitch) with omega_world = E @ euler_rates for intrinsic XYZ angles: (..., 3) -> (..., 3, 3)."""
     roll, pitch = euler[..., 0], euler[..., 1]
-    zeros, ones = np.zeros_like(roll), np.ones_like(roll)
     sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
-    rows = [
-        np.stack([ones, zeros, sp], axis=-1),
-        np.stack([zeros, cr, -sr * cp], axis=-1),
-        np.stack([zeros, sr, cr * cp], axis=-1),
-    ]
-    return np.stack(rows, axis=-2)
+    matrix = np.zeros(euler.shape[:-1] + (3, 3))
+    matrix[..., 0, 0], matrix[..., 0, 2] = 1.0, sp
+    matrix[..., 1, 1], matrix[..., 1, 2] = cr, -sr * cp
+    matrix[..., 2, 1], matrix[..., 2, 2] = sr, cr * cp
+    return matrix
+
+
+def euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """E(roll, pitch)^-1 omega in closed form, (..., 3), (..., 3) -> (..., 3). det E = cos(pitch): at
+    gimbal lock (pitch = +-pi/2) the rates are undefined and come out huge rather than NaN."""
+    roll, pitch = euler[..., 0], euler[..., 1]
+    sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
+    cp = np.where(np.abs(cp) < 1e-12, 1e-12, cp)
+    w0, w1, w2 = omega[..., 0], omega[..., 1], omega[..., 2]
+    rates = np.empty(np.broadcast_shapes(euler.shape, omega.shape))
+    rates[..., 2] = (cr * w2 - sr * w1) / cp
+    rates[..., 1] = cr * w1 + sr * w2
+    rates[..., 0] = w0 - sp * rates[..., 2]
+    return rates
 
 
 def rotation_xyz(euler: np.ndarray) -> np.ndarray:

@@ -9,9 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 
+def _squared_norm(x: np.ndarray) -> np.ndarray:
+    """|x|^2 over the last axis; einsum takes a third of the time of a sum over a short axis."""
+    return np.einsum("...i,...i->...", x, x)
+
+
 def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Euclidean distance between rows: (N, 3), (N, 3) -> (N,)."""
-    return np.linalg.norm(a - b, axis=-1)
+    return np.sqrt(_squared_norm(a - b))
 
 
 def distance_reward(d: np.ndarray, scale: float, length_scale: float) -> np.ndarray:
@@ -21,17 +26,17 @@ def distance_reward(d: np.ndarray, scale: float, length_scale: float) -> np.ndar
 
 def exact_reward(d: np.ndarray, dq: np.ndarray, epsilon: float, scale: float) -> np.ndarray:
     """r_exact = 1(d < eps) (lambda_eps + 1 / (1 + 100 |dq|^2)): a bonus for being there, and still."""
-    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * np.sum(dq**2, axis=-1)))
+    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * _squared_norm(dq)))
 
 
 def velocity_penalty(dq: np.ndarray, scale: float) -> np.ndarray:
     """r_vel = lambda_q |dq|^2."""
-    return scale * np.sum(dq**2, axis=-1)
+    return scale * _squared_norm(dq)
 
 
 def neutral_penalty(q: np.ndarray, q_default: np.ndarray, scale: float) -> np.ndarray:
     """r_neutral = lambda_n |q_def - q|."""
-    return scale * np.linalg.norm(q_default - q, axis=-1)
+    return scale * np.sqrt(_squared_norm(q_default - q))
 
 
 def limit_penalty(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, scale: float) -> np.ndarray:
@@ -41,7 +46,7 @@ def limit_penalty(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, scale: fl
 
 def smoothness_penalty(a: np.ndarray, a_previous: np.ndarray, scale: float) -> np.ndarray:
     """r_smooth = lambda_s |a_t - a_{t-1}|."""
-    return scale * np.linalg.norm(a - a_previous, axis=-1)
+    return scale * np.sqrt(_squared_norm(a - a_previous))
 
 
 def collision_penalty(z_ee: np.ndarray, height: float, scale: float) -> np.ndarray:

@@ -65,6 +65,7 @@ class PandaVecEnv:
         self.previous_action = np.zeros((n, action_space.dim))
         self.obs = np.zeros((n, task.obs_dim))
         self._history = None
+        self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
 
@@ -72,9 +73,13 @@ class PandaVecEnv:
         self.rng = np.random.default_rng(seed)
 
     # What the robot and the world look like now -----------------------------------------------
-    def _feedback(self) -> Feedback:
+    def _feedback(self, worlds: np.ndarray | None = None) -> Feedback:
+        """What the robot measures now, in every world or in the given ones (indices)."""
         q, dq = self.backend.measured()
-        return Feedback(q, dq, self.backend.controller_tau.copy(), self.kinematics(q))
+        tau = self.backend.controller_tau
+        if worlds is not None:
+            q, dq, tau = q[worlds], dq[worlds], tau[worlds]
+        return Feedback(q, dq, tau.copy(), self.kinematics(q))
 
     def _world(self, fb: Feedback) -> WorldState:
         obj = obj_quat = None
@@ -104,7 +109,9 @@ class PandaVecEnv:
         self.steps[mask] = 0
         self.previous_action[mask] = 0.0
         self._fresh |= mask
-        self.fb = self._feedback()
+        # A partial reset (a few worlds ending off the beat) measures only those worlds.
+        partial = len(worlds) < self.n_worlds and self.fb is not None
+        self.fb = self.fb.with_rows(worlds, self._feedback(worlds)) if partial else self._feedback()
         self.action_space.reset(self.fb, mask)
         self.obs = self.task.observe(self._world(self.fb))
         return self.obs
@@ -140,6 +147,7 @@ class PandaVecEnv:
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
             done |= unstable
+            self.fb = next_fb  # the other worlds' feedback, which the reset keeps
             self.reset(unstable)  # new episodes in those worlds; this step still returns the kept obs
             next_fb = self.fb
         record["unstable"] = unstable

@@ -2,8 +2,8 @@
 
 The chain (fixed body transforms, joint axes) is read from the MuJoCo model compiled from
 `assets/panda.xml`, so it cannot drift from the simulated robot; tests check it against MuJoCo and
-Pinocchio. One call costs the same for 1 or 256 worlds (a few dozen vectorised operations), which is
-what makes Cartesian action spaces as cheap as joint ones in the batched environment.
+Pinocchio. One call is a hundred or so vectorised operations on (3, N) arrays whatever N, which is what
+makes Cartesian action spaces nearly as cheap as joint ones in the batched environment.
 """
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pipeline.control.rotations import cross
 from pipeline.robot.limits import N_JOINTS
 
 
@@ -20,6 +19,12 @@ def _quat_to_matrix(quat: np.ndarray) -> np.ndarray:
     matrix = np.zeros(9)
     mujoco.mju_quat2Mat(matrix, quat)
     return matrix.reshape(3, 3)
+
+
+def _snap(x: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
+    """Entries within tolerance of 0 or +-1 set to exactly that."""
+    x = np.where(np.abs(x) < tolerance, 0.0, x)
+    return np.where(np.abs(np.abs(x) - 1.0) < tolerance, np.sign(x), x)
 
 
 def _homogeneous(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
@@ -33,6 +38,9 @@ class EndEffectorState:
     position: np.ndarray  # (N, 3) world frame
     rotation: np.ndarray  # (N, 3, 3) world frame
     jacobian: np.ndarray  # (N, 6, 7): rows 0..2 linear, 3..5 angular velocity, world frame
+
+    def select(self, rows) -> "EndEffectorState":
+        return EndEffectorState(self.position[rows], self.rotation[rows], self.jacobian[rows])
 
 
 class PandaKinematics:
@@ -60,28 +68,46 @@ class PandaKinematics:
             position = model.body_pos[body] + body_rotation @ position
             rotation = body_rotation @ rotation
             body = int(model.body_parentid[body])
-        self._fixed = np.array([_homogeneous(r, p) for r, p in zip(self._rotations, self._offsets)])
         self._tool = _homogeneous(rotation, position)
+        # The quaternions' rounding leaves 1e-17 where the chain has exact zeros and ones; exact values
+        # let _combine skip those terms (a change far below the 1e-8 agreement the tests ask).
+        self._rotations, self._offsets, self._tool = (_snap(x) for x in (self._rotations, self._offsets, self._tool))
 
     def __call__(self, q: np.ndarray) -> EndEffectorState:
         q = np.atleast_2d(q)
         n = q.shape[0]
-        # Homogeneous transforms: few, large numpy calls keep the cost flat in N.
-        turns = np.zeros((n, N_JOINTS, 4, 4))
-        cos, sin = np.cos(q), np.sin(q)
-        turns[:, :, 0, 0], turns[:, :, 0, 1], turns[:, :, 1, 0], turns[:, :, 1, 1] = cos, -sin, sin, cos
-        turns[:, :, 2, 2] = turns[:, :, 3, 3] = 1.0
-        frames = np.empty((n, N_JOINTS, 4, 4))  # joint frames before their rotation
-        transform = np.broadcast_to(self._fixed[0], (n, 4, 4))
+        joint_major = np.ascontiguousarray(q.T)  # (7, N): one contiguous row per joint
+        cos, sin = np.cos(joint_major), np.sin(joint_major)
+        # Frames as columns (x, y, z axes and origin), each (3, N): the fixed transforms are constants,
+        # so composing with one is a few scaled copies of columns (see _combine), and a joint's turn
+        # about z mixes only the x and y columns.
+        columns = [np.eye(3)[:, k, None] for k in range(3)]
+        origin = np.zeros((3, 1))
+        axes, origins = np.empty((N_JOINTS, 3, n)), np.empty((N_JOINTS, 3, n))
         for j in range(N_JOINTS):
-            if j:
-                transform = transform @ self._fixed[j]
-            frames[:, j] = transform
-            transform = transform @ turns[:, j]
-        tool = transform @ self._tool
-        tcp = tool[:, :3, 3]
-        axes, origins = frames[:, :, :3, 2], frames[:, :, :3, 3]
+            origin = origin + _combine(columns, self._offsets[j])
+            x, y, z = (_combine(columns, self._rotations[j][:, k]) for k in range(3))
+            columns = [cos[j] * x + sin[j] * y, cos[j] * y - sin[j] * x, np.broadcast_to(z, (3, n))]
+            axes[j], origins[j] = columns[2], origin
+        tcp = origin + _combine(columns, self._tool[:3, 3])
+        rotation = np.stack([_combine(columns, self._tool[:3, k]) for k in range(3)], axis=1)  # (3, 3, N)
+        lever = tcp[None] - origins  # (7, 3, N)
+        linear = np.stack([axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
+                           axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
+                           axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0]], axis=1)
         jacobian = np.empty((n, 6, N_JOINTS))
-        jacobian[:, :3] = np.swapaxes(cross(axes, tcp[:, None, :] - origins), 1, 2)
-        jacobian[:, 3:] = np.swapaxes(axes, 1, 2)
-        return EndEffectorState(tcp.copy(), tool[:, :3, :3].copy(), jacobian)
+        jacobian[:, :3], jacobian[:, 3:] = linear.transpose(2, 1, 0), axes.transpose(2, 1, 0)
+        return EndEffectorState(np.ascontiguousarray(tcp.T), np.ascontiguousarray(rotation.transpose(2, 0, 1)), jacobian)
+
+
+def _combine(columns: list[np.ndarray], weights: np.ndarray):
+    """sum_k weights[k] * columns[k], skipping zero weights and multiplying by none of +-1: the Panda's
+    fixed rotations are signed permutations and its link offsets lie along one axis, so most terms
+    cost nothing."""
+    total = None
+    for column, weight in zip(columns, weights):
+        if weight == 0.0:
+            continue
+        term = column if weight == 1.0 else -column if weight == -1.0 else weight * column
+        total = term if total is None else total + term
+    return np.zeros((3, 1)) if total is None else total

@@ -98,6 +98,31 @@ def test_observations_and_rewards_stay_finite_under_random_actions(task, space):
 
 
 # Per-world episodes ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("space", ["mi_delta_cv", "oi_delta_cp", "jp"])
+def test_a_partial_reset_measures_the_reset_worlds_and_keeps_the_others(space):
+    # reset() measures only the reset worlds; the result must equal measuring every world.
+    env = _env("push", space)
+    try:
+        env.reset()
+        for a in _actions(7, 3, N, env.action_space.dim):
+            env.step(a)
+        kept_feedback, kept_target = env.fb, env.action_space.integrator.previous.copy()
+        mask = np.array([False, True, False, True])
+        env.reset(mask)
+        measured = env._feedback()
+        for got, want in [(env.fb.q, measured.q), (env.fb.dq, measured.dq), (env.fb.tau, measured.tau),
+                          (env.fb.ee.position, measured.ee.position), (env.fb.ee.rotation, measured.ee.rotation),
+                          (env.fb.ee.jacobian, measured.ee.jacobian)]:
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(env.obs, env.task.observe(env._world(measured)))
+        target = env.action_space.integrator.previous
+        np.testing.assert_array_equal(target[~mask], kept_target[~mask])
+        np.testing.assert_allclose(target[mask], env.action_space.feedback(measured)[mask], rtol=0, atol=1e-12)
+        assert not np.shares_memory(kept_feedback.q, env.fb.q)  # records of the last step keep their values
+    finally:
+        env.close()
+
+
 def test_done_is_per_world():
     env = _env("reach", "jv", "task.episode_steps=5")
     try:

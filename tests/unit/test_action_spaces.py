@@ -489,6 +489,33 @@ def test_cv_with_the_configured_damping_is_accurate_to_the_damping_bound():
     assert np.all(error < 0.1 * np.linalg.norm(asked, axis=1))
 
 
+def test_ik_equals_the_pseudo_inverse_formula():
+    # joint_velocity_for_twist solves for one vector; the textbook form builds J^+ and the projector.
+    from pipeline.control.ik import joint_velocity_for_twist
+
+    rng = np.random.default_rng(11)
+    fb = random_feedback(rng, 8)
+    jacobian, twist, damping, gain = fb.ee.jacobian, rng.normal(size=(8, 6)), 0.05, 1.5
+    pinv = np.swapaxes(jacobian, 1, 2) @ np.linalg.inv(jacobian @ np.swapaxes(jacobian, 1, 2) + damping**2 * np.eye(6))
+    pull = gain * (Q_DEFAULT - fb.q)
+    expected = np.einsum("nij,nj->ni", pinv, twist) + np.einsum("nij,nj->ni", np.eye(7) - pinv @ jacobian, pull)
+    np.testing.assert_allclose(joint_velocity_for_twist(jacobian, twist, fb.q, Q_DEFAULT, gain, damping), expected,
+                               rtol=0, atol=1e-10)
+
+
+def test_solve_spd_equals_lapack():
+    from pipeline.control.ik import solve_spd
+
+    rng = np.random.default_rng(12)
+    for m in (1, 3, 6):
+        factor = rng.normal(size=(600, m, m + 1))  # above the size from which it stops calling LAPACK
+        matrices = factor @ np.swapaxes(factor, 1, 2) + 1e-3 * np.eye(m)
+        vectors = rng.normal(size=(600, m))
+        expected = np.linalg.solve(matrices, vectors[..., None])[..., 0]
+        np.testing.assert_allclose(solve_spd(matrices, vectors), expected, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(solve_spd(matrices[:5], vectors[:5]), expected[:5], rtol=1e-8, atol=1e-8)
+
+
 def test_nullspace_pull_does_not_change_the_task_space_velocity():
     rng = np.random.default_rng(10)
     fb = random_feedback(rng, 8)
@@ -601,6 +628,13 @@ def test_euler_rate_matrix_maps_euler_rates_to_world_angular_velocity(roll, pitc
     skew = (ahead - behind) / (2 * h) @ rotations.rotation_xyz(euler).T  # dR/dt R^T = [omega]x
     omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
     np.testing.assert_allclose(rotations.euler_rate_matrix(euler) @ rates, omega, atol=1e-6)
+    # euler_rates inverts it in closed form.
+    np.testing.assert_allclose(rotations.euler_rates(euler, rotations.euler_rate_matrix(euler) @ rates), rates, atol=1e-9)
+
+
+def test_euler_rates_stay_finite_at_gimbal_lock():
+    rates = rotations.euler_rates(np.array([[0.3, np.pi / 2, 0.0], [0.3, -np.pi / 2, 0.0]]), np.ones((2, 3)))
+    assert np.all(np.isfinite(rates))
 
 
 @PROPERTY
