@@ -6,6 +6,7 @@ same substeps, constant controls). Prints one JSON object per line:
 
     python bench/env_throughput.py            # 13 spaces x 2 tasks x N in {1, 16, 64, 256, 1024}
     python bench/env_throughput.py --quick    # jv at N=64 on both tasks
+    python bench/env_throughput.py --spaces mi_delta_cp --sizes 256 --repeat 5   # how much a point varies
 
 The env and its bound are timed in alternating segments of 0.3 s, so that both see the
 same machine: on a shared 2-core VM a rate drifts by 30% within seconds, while their ratio holds;
@@ -108,6 +109,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per point (env and bound together)")
     parser.add_argument("--spaces", nargs="+", choices=ACTION_SPACE_NAMES, help="only these action spaces")
     parser.add_argument("--sizes", nargs="+", type=int, help="only these N")
+    parser.add_argument("--repeat", type=int, default=1, help="measure each point this many times (adds a 'repeat' key)")
     args = parser.parse_args()
     spaces = ["jv"] if args.quick else (args.spaces or list(ACTION_SPACE_NAMES))
     sizes = [64] if args.quick else (args.sizes or [1, 16, 64, 256, 1024])
@@ -117,11 +119,12 @@ def main() -> None:
             bound = PhysicsBound(load_config([f"task={task}"]), n_envs)
             for space in spaces:
                 env = RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
-                rate, bound_rate, fraction = interleaved_rates(env, bound, n_envs, args.seconds)
+                for repeat in range(args.repeat):
+                    rate, bound_rate, fraction = interleaved_rates(env, bound, n_envs, args.seconds)
+                    row = {"task": task, "action_space": space, "n_envs": n_envs, "steps_per_s": round(rate),
+                           "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3)}
+                    print(json.dumps(row | ({"repeat": repeat} if args.repeat > 1 else {})), flush=True)
                 env.close()
-                print(json.dumps({"task": task, "action_space": space, "n_envs": n_envs, "steps_per_s": round(rate),
-                                  "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3)}),
-                      flush=True)
             bound.close()
 
 

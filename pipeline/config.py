@@ -238,6 +238,8 @@ def _check(cfg: Config) -> None:
             _require(len(r) == 2 and 0 < r[0] <= r[1], f"dr.{name}={r} must be [low, high] with 0 < low <= high")
     _require(cfg.train.frames >= 1, f"train.frames={cfg.train.frames} must be >= 1")
     _require(cfg.train.checkpoint_every >= 1, f"train.checkpoint_every={cfg.train.checkpoint_every} must be >= 1")
+    _require(cfg.train.eval_every >= 1, f"train.eval_every={cfg.train.eval_every} must be >= 1 (PPO iterations between grid evaluations)")
+    _require(cfg.train.torch_threads >= 1, f"train.torch_threads={cfg.train.torch_threads} must be >= 1")
     _require(cfg.train.progress in ("auto", "bar", "log", "none"), f"train.progress={cfg.train.progress!r} is unknown; valid: auto, bar, log, none")
     _require(cfg.eval.episodes >= 1 and cfg.eval.n_envs >= 1, f"eval.episodes={cfg.eval.episodes} and eval.n_envs={cfg.eval.n_envs} must be >= 1")
     _require(cfg.real.backend in REAL_BACKENDS, f"real.backend={cfg.real.backend!r} is unknown; valid: {', '.join(REAL_BACKENDS)}")

@@ -1,6 +1,9 @@
 """Render docs/benchmarks.md from the JSON lines the benchmarks printed (docs/bench/*.jsonl).
 
     python bench/env_throughput.py | tee docs/bench/env_throughput.jsonl
+    python bench/env_throughput.py --spaces mi_delta_cp oi_delta_cp jv --sizes 256 1024 --repeat 4 \
+        | tee docs/bench/env_throughput_repeats.jsonl
+    python bench/per_world_models.py | tee docs/bench/per_world_models.jsonl
     python bench/train_reach.py    | tee docs/bench/train_reach.jsonl
     python bench/eval.py           | tee docs/bench/eval.jsonl
     python bench/sweep.py          | tee docs/bench/sweep.jsonl
@@ -17,6 +20,8 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "docs" / "bench"
 COMMANDS = {
     "env_throughput": "python bench/env_throughput.py",
+    "env_throughput_repeats": "python bench/env_throughput.py --spaces mi_delta_cp oi_delta_cp jv --sizes 256 1024 --repeat 4",
+    "per_world_models": "python bench/per_world_models.py",
     "train_reach": "python bench/train_reach.py --spaces jv; python bench/train_reach.py --spaces oi_delta_jv mi_delta_jv jp cv --seeds 0",
     "eval": "python bench/eval.py",
     "sweep": "python bench/sweep.py",
@@ -49,6 +54,12 @@ def env_table(df: pd.DataFrame) -> str:
             " median over the spaces' measurements:\n\n" + bounds.reset_index().to_markdown(index=False))
 
 
+def repeats_table(df: pd.DataFrame) -> str:
+    spread = df.groupby(["task", "action_space", "n_envs"])["fraction_of_bound"].agg(["min", "median", "max", "count"])
+    return ("How much one point of the table above varies: the fraction of the bound over repeated measurements"
+            " in one run:\n\n" + spread.reset_index().to_markdown(index=False))
+
+
 def main() -> None:
     machine = "2 cores, 24 GiB, no GPU (the project's development machine)"
     parts = ["# Benchmarks", "", f"Measured on {machine}. Regenerate: run the commands below, then "
@@ -59,7 +70,8 @@ def main() -> None:
         if df is None:
             parts += ["Not measured yet.", ""]
             continue
-        parts += [env_table(df) if name == "env_throughput" else df.to_markdown(index=False), ""]
+        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table}.get(name, lambda d: d.to_markdown(index=False))
+        parts += [render(df), ""]
     (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
 
 

@@ -58,7 +58,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     frames_per_batch = ppo.n_envs * ppo.steps_per_env
     minibatch_size = frames_per_batch // ppo.minibatches
     iterations = math.ceil(train.frames / frames_per_batch)
-    eval_every = max(1, cfg.train.eval_every)
+    eval_every = cfg.train.eval_every
     torch.set_num_threads(train.torch_threads)
     torch.manual_seed(cfg.seed)
 

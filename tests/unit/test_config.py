@@ -129,6 +129,8 @@ def test_velocity_fraction_of_exactly_one_is_valid():
     ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, metrics"),
     ("action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
     ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
+    ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),
+    ("train.torch_threads=0", r"train.torch_threads=0 must be >= 1"),
     ("action_space.c=fast", r"invalid config: .*c"),
 ])
 def test_other_invalid_values_fail_naming_the_value(override, message):
