@@ -29,7 +29,7 @@ from pipeline.envs.factory import make_sim_env
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.robot.model import load_scene
 
-BURST = 10  # policy steps of the first timed segment
+BURST = 10  # policy steps of the untimed warm-up that sizes the segments
 
 
 class PhysicsBound:
@@ -85,19 +85,24 @@ def interleaved_rates(a, b, n_envs: int, seconds: float, segment: float = 0.3) -
     """Steps/s of a and b (objects with run(steps)) over alternating segments of about `segment` seconds
     each, `seconds` in all, and the median over the segment pairs of a's rate over b's. Segments that
     long keep the bound's threads and caches as warm as one continuous run does (bursts of 50 steps cost
-    it 15%); the median ignores a pair that another tenant of the machine disturbed."""
+    it 15%); the order alternates (a b, b a, ...) so neither always runs right after the other; a first,
+    untimed pair sizes the segments; the median ignores a pair that another tenant of the machine
+    disturbed. The totals (first two values) and the median ratio need not divide exactly."""
+    chunk = []
+    for runner in (a, b):  # warm up and size the segments
+        start = time.perf_counter()
+        runner.run(BURST)
+        chunk.append(max(BURST, int(BURST * segment / (time.perf_counter() - start))))
     elapsed, steps, ratios = [0.0, 0.0], [0, 0], []
-    chunk = [BURST, BURST]
-    a.run(BURST), b.run(BURST)  # warm up
     while sum(elapsed) < seconds or len(ratios) < 3:
-        rates = []
-        for i, runner in enumerate((a, b)):
+        rates = [0.0, 0.0]
+        for i in ((0, 1) if len(ratios) % 2 == 0 else (1, 0)):
             start = time.perf_counter()
-            runner.run(chunk[i])
+            (a, b)[i].run(chunk[i])
             took = time.perf_counter() - start
             elapsed[i] += took
             steps[i] += chunk[i]
-            rates.append(chunk[i] / took)
+            rates[i] = chunk[i] / took
             chunk[i] = max(BURST, int(chunk[i] * segment / took))
         ratios.append(rates[0] / rates[1])
     return steps[0] * n_envs / elapsed[0], steps[1] * n_envs / elapsed[1], float(np.median(ratios))

@@ -257,8 +257,9 @@ class Integrator:
 
     def reset(self, v: np.ndarray, mask: np.ndarray) -> None:
         """Start the masked worlds from v, their measured control variable (rows for those worlds)."""
-        if self.previous is None or self.previous.shape[0] != len(mask):
-            self.previous = np.zeros((len(mask),) + v.shape[1:])
+        shape = (len(mask),) + v.shape[1:]
+        if self.previous is None or self.previous.shape != shape:
+            self.previous = np.zeros(shape)  # worlds outside the mask start at 0 (ActionSpace resets all first)
         self.previous[mask] = v
 
     def target(self, a: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -315,7 +316,9 @@ class ActionSpace:
         previous = self.integrator.previous
         if mask is None or previous is None or previous.shape[0] != n:
             mask = np.ones(n, bool)  # no earlier targets: every world starts from its feedback
-        mask = np.asarray(mask, bool)
+        mask = np.asarray(mask)
+        if mask.dtype != bool:  # indices
+            mask = np.isin(np.arange(n), mask)
         # Only the reset worlds' feedback: the Cartesian spaces' feedback costs kinematics-level work.
         self.integrator.reset(self.base.feedback(fb.select(mask)), mask)
 

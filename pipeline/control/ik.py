@@ -31,8 +31,9 @@ def solve_spd(matrices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     Cholesky (A = L L^T) and two triangular substitutions, written entry by entry over the batch: each
     operation then runs on N numbers at once, which for N >= 512 takes less time than LAPACK's call per
     matrix behind np.linalg.solve (seen at N = 1024: 0.21 ms against 0.36 ms; at N = 256 LAPACK wins,
-    0.09 against 0.12). torch's batched solver is faster still but leaves its thread pool spinning
-    beside the physics threads."""
+    0.09 against 0.12). The two paths agree to rounding, so a world's result can differ in the last
+    bits with the batch size. torch's batched solver is faster still but leaves its thread pool
+    spinning beside the physics threads."""
     if len(matrices) < _ENTRYWISE_FROM:
         return np.linalg.solve(matrices, vectors[..., None])[..., 0]
     m = matrices.shape[-1]

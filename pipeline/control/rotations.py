@@ -51,8 +51,9 @@ def to_6d(rotation: np.ndarray) -> np.ndarray:
 def from_6d(x6: np.ndarray) -> np.ndarray:
     """Gram-Schmidt of the two 3-vectors in x6: (..., 6) -> (..., 3, 3).
 
-    A degenerate input (zero or parallel vectors) falls back to the identity's columns, so a policy
-    output can never produce NaN.
+    A degenerate input still gives a rotation, so a policy output can never produce NaN: a zero first
+    vector stands for the x axis, and a second vector parallel to the first (or zero) is replaced by a
+    unit vector orthogonal to it.
     """
     a1, a2 = x6[..., :3], x6[..., 3:6]
     n1 = _norm(a1)
@@ -147,7 +148,7 @@ def euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
     gimbal lock (pitch = +-pi/2) the rates are undefined and come out huge rather than NaN."""
     roll, pitch = euler[..., 0], euler[..., 1]
     sr, cr, sp, cp = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
-    cp = np.where(np.abs(cp) < 1e-12, 1e-12, cp)
+    cp = np.where(np.abs(cp) < 1e-12, np.copysign(1e-12, cp), cp)
     w0, w1, w2 = omega[..., 0], omega[..., 1], omega[..., 2]
     rates = np.empty(np.broadcast_shapes(euler.shape, omega.shape))
     rates[..., 2] = (cr * w2 - sr * w1) / cp

@@ -118,10 +118,18 @@ class TwinBackend:
     def qvel(self):
         return self.state[:, 1 + self.nq : 1 + self.nq + self.nv]
 
-    def _sense(self) -> tuple[np.ndarray, np.ndarray]:
-        q = self.qpos[:, :N_JOINTS] + self.noise.normal(0.0, self.params.q_noise, (self.n_worlds, N_JOINTS))
-        dq = self.qvel[:, :N_JOINTS] + self.noise.normal(0.0, self.params.dq_noise, (self.n_worlds, N_JOINTS))
-        self._measured = (q, dq)
+    def _sense(self, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """A new noisy measurement of every world, or of the masked ones (the others keep theirs: the
+        policy has already acted on them)."""
+        if mask is None or mask.all():
+            q = self.qpos[:, :N_JOINTS] + self.noise.normal(0.0, self.params.q_noise, (self.n_worlds, N_JOINTS))
+            dq = self.qvel[:, :N_JOINTS] + self.noise.normal(0.0, self.params.dq_noise, (self.n_worlds, N_JOINTS))
+            self._measured = (q, dq)
+            return q, dq
+        n = int(np.count_nonzero(mask))
+        q, dq = self._measured
+        q[mask] = self.qpos[mask, :N_JOINTS] + self.noise.normal(0.0, self.params.q_noise, (n, N_JOINTS))
+        dq[mask] = self.qvel[mask, :N_JOINTS] + self.noise.normal(0.0, self.params.dq_noise, (n, N_JOINTS))
         return q, dq
 
     def measured(self):
@@ -140,7 +148,7 @@ class TwinBackend:
     def reset(self, mask: np.ndarray, qpos: np.ndarray) -> None:
         self.state[mask] = 0.0
         self.state[mask, 1 : 1 + self.nq] = qpos
-        q, dq = self._sense()
+        self._sense(np.asarray(mask, bool))
         self.targets.reset(self.qpos[:, :N_JOINTS], mask)
         self.safety.reset(self.qpos[:, :N_JOINTS], mask)
         # The brakes release with the robot held: the pending torques are the holding torque.

@@ -131,3 +131,23 @@ def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
                ["eval_real", "replay", "metrics"])
     other = json.loads((tmp_path / "shifted").joinpath(*RUN, "metrics.json").read_text())
     assert abs(other["ote_rad"] - metrics["ote_rad"]) > 1e-3
+
+
+def test_a_partial_twin_reset_keeps_the_other_worlds_measurement():
+    # The policy has acted on the other worlds' last (noisy) measurement: a reset elsewhere must not
+    # draw them a new one, or the twin's first controller tick would track a reading the policy never saw.
+    env = make_twin_env(load_config(["tracking=none"]), 4, seed=0)
+    try:
+        env.reset()
+        for _ in range(3):
+            env.step(np.zeros((4, env.action_space.dim)))
+        before_q, before_dq = env.backend.measured()
+        mask = np.array([False, True, False, False])
+        env.reset(mask)
+        after_q, after_dq = env.backend.measured()
+        np.testing.assert_array_equal(after_q[~mask], before_q[~mask])
+        np.testing.assert_array_equal(after_dq[~mask], before_dq[~mask])
+        assert not np.array_equal(after_q[mask], before_q[mask])
+        np.testing.assert_array_equal(env.fb.q, after_q)  # what the action space sees is what the controller uses
+    finally:
+        env.close()
