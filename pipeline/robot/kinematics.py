@@ -27,12 +27,6 @@ def _snap(x: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
     return np.where(np.abs(np.abs(x) - 1.0) < tolerance, np.sign(x), x)
 
 
-def _homogeneous(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
-    transform = np.eye(4)
-    transform[:3, :3], transform[:3, 3] = rotation, position
-    return transform
-
-
 @dataclass(frozen=True)
 class EndEffectorState:
     position: np.ndarray  # (N, 3) world frame
@@ -68,10 +62,10 @@ class PandaKinematics:
             position = model.body_pos[body] + body_rotation @ position
             rotation = body_rotation @ rotation
             body = int(model.body_parentid[body])
-        self._tool = _homogeneous(rotation, position)
         # The quaternions' rounding leaves 1e-17 where the chain has exact zeros and ones; exact values
         # let _combine skip those terms (a change far below the 1e-8 agreement the tests ask).
-        self._rotations, self._offsets, self._tool = (_snap(x) for x in (self._rotations, self._offsets, self._tool))
+        self._rotations, self._offsets = _snap(self._rotations), _snap(self._offsets)
+        self._tool_rotation, self._tool_position = _snap(rotation), _snap(position)
 
     def __call__(self, q: np.ndarray) -> EndEffectorState:
         q = np.atleast_2d(q)
@@ -89,8 +83,8 @@ class PandaKinematics:
             x, y, z = (_combine(columns, self._rotations[j][:, k]) for k in range(3))
             columns = [cos[j] * x + sin[j] * y, cos[j] * y - sin[j] * x, np.broadcast_to(z, (3, n))]
             axes[j], origins[j] = columns[2], origin
-        tcp = origin + _combine(columns, self._tool[:3, 3])
-        rotation = np.stack([_combine(columns, self._tool[:3, k]) for k in range(3)], axis=1)  # (3, 3, N)
+        tcp = origin + _combine(columns, self._tool_position)
+        rotation = np.stack([_combine(columns, self._tool_rotation[:, k]) for k in range(3)], axis=1)  # (3, 3, N)
         lever = tcp[None] - origins  # (7, 3, N)
         linear = np.stack([axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
                            axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
