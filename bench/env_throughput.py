@@ -2,15 +2,20 @@
 and task at several N, beside the physics bound (mujoco.rollout of the same scene with 2 threads, the
 same substeps, constant controls). Prints one JSON object per line:
 
-    {"task", "action_space", "n_envs", "steps_per_s", "bound_steps_per_s", "fraction_of_bound"}
+    {"task", "action_space", "n_envs", "steps_per_s", "bound_steps_per_s", "fraction_of_bound",
+     "batch_bound_steps_per_s", "fraction_of_batch_bound"}
+
+The env steps its physics with mujoco.batch.Batch, which runs this scene faster than mujoco.rollout;
+the second bound is that engine's bare rate (same scene, threads, substeps and recorded fields, constant
+controls, one shared model), so fraction_of_batch_bound says what the env itself adds to its physics.
 
     python bench/env_throughput.py            # 13 spaces x 2 tasks x N in {1, 16, 64, 256, 1024}
     python bench/env_throughput.py --quick    # jv at N=64 on both tasks
     python bench/env_throughput.py --spaces mi_delta_cp --sizes 256 --repeat 5   # how much a point varies
 
-The env and its bound are timed in alternating segments of 0.3 s, so that both see the
+The env and its bounds are timed in alternating segments of 0.3 s, so that all see the
 same machine: on a shared 2-core VM a rate drifts by 30% within seconds, while their ratio holds;
-fraction_of_bound is the median of the segment pairs' ratios.
+a fraction is the median over rounds of the env's segment rate over the bound's.
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ import mujoco
 import numpy as np
 import torch
 from mujoco import rollout
+from mujoco.batch import Batch
 
 from pipeline.compose import load_config
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
@@ -32,21 +38,28 @@ from pipeline.robot.model import load_scene
 BURST = 10  # policy steps of the untimed warm-up that sizes the segments
 
 
+def _resting_scene(cfg) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The task's scene with the arm at q_def (and the box on the table), forwarded."""
+    model = load_scene(cfg.task.name, 1.0 / cfg.sim.physics_hz)
+    data = mujoco.MjData(model)
+    data.qpos[:7] = [0, -np.pi / 4, 0, -3 * np.pi / 4, 0, np.pi / 2, np.pi / 4]
+    if cfg.task.name == "push":
+        data.qpos[7:10] = [0.5, 0.0, cfg.task.object_half_size]
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
 class PhysicsBound:
-    """Bare physics: the scene stepped by mujoco.rollout, the same substeps, constant controls."""
+    """Bare physics, the issue's bound: the scene stepped by mujoco.rollout, the same substeps, constant controls."""
 
     def __init__(self, cfg, n_envs: int):
-        self.model = load_scene(cfg.task.name, 1.0 / cfg.sim.physics_hz)
+        self.model, data = _resting_scene(cfg)
         self.substeps = round(cfg.sim.physics_hz / cfg.sim.policy_hz)
         self.n_envs = n_envs
-        self.data = [mujoco.MjData(self.model) for _ in range(cfg.sim.n_threads)]
+        self.data = [data] + [mujoco.MjData(self.model) for _ in range(cfg.sim.n_threads - 1)]
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.data[0].qpos[:7] = [0, -np.pi / 4, 0, -3 * np.pi / 4, 0, np.pi / 2, np.pi / 4]
-        if cfg.task.name == "push":
-            self.data[0].qpos[7:10] = [0.5, 0.0, cfg.task.object_half_size]
-        mujoco.mj_forward(self.model, self.data[0])
         state = np.zeros(mujoco.mj_stateSize(self.model, spec))
-        mujoco.mj_getState(self.model, self.data[0], state, spec)
+        mujoco.mj_getState(self.model, data, state, spec)
         self.state = np.tile(state, (n_envs, 1))
         self.control = np.zeros((n_envs, self.substeps, self.model.nu))
         self.out_state = np.zeros((n_envs, self.substeps, state.size))
@@ -62,6 +75,27 @@ class PhysicsBound:
 
     def close(self) -> None:
         self.pool.close()
+
+
+class BatchBound:
+    """Bare physics on the env's engine: mujoco.batch.Batch of the scene, the same substeps, threads and
+    recorded fields as the env's backend, constant controls."""
+
+    def __init__(self, cfg, n_envs: int):
+        model, data = _resting_scene(cfg)
+        self.substeps = round(cfg.sim.physics_hz / cfg.sim.policy_hz)
+        self.batch = Batch(model, n_envs, nthread=cfg.sim.n_threads)
+        self.batch.bind("qpos")[:] = data.qpos
+        self.control = np.zeros((n_envs, self.substeps, model.nu))
+        self.records = None
+
+    def run(self, steps: int) -> None:
+        for _ in range(steps):
+            self.records = self.batch.rollout(self.substeps, self.control, record=("qpos", "qvel", "sensordata"),
+                                              out=self.records)
+
+    def close(self) -> None:
+        self.batch = None
 
 
 class RandomActions:
@@ -81,37 +115,40 @@ class RandomActions:
         self.env.vec_env.close()
 
 
-def interleaved_rates(a, b, n_envs: int, seconds: float, segment: float = 0.3) -> tuple[float, float, float]:
-    """Steps/s of a and b (objects with run(steps)) over alternating segments of about `segment` seconds
-    each, `seconds` in all, and the median over the segment pairs of a's rate over b's. Segments that
-    long keep the bound's threads and caches as warm as one continuous run does (bursts of 50 steps cost
-    it 15%); the order alternates (a b, b a, ...) so neither always runs right after the other; a first,
-    untimed pair sizes the segments; the median ignores a pair that another tenant of the machine
-    disturbed. The totals (first two values) and the median ratio need not divide exactly."""
+def interleaved_rates(runners, n_envs: int, seconds: float, segment: float = 0.3) -> tuple[list[float], list[float]]:
+    """Steps/s of each runner (objects with run(steps)) over alternating segments of about `segment`
+    seconds each, `seconds` in all, and for each runner after the first the median over the rounds of
+    the first one's rate over its rate. Segments that long keep the physics threads and caches as warm
+    as one continuous run does (bursts of 50 steps cost a bound 15%); the order alternates (forward,
+    backward, ...) so that no runner always follows the same one; a first, untimed round sizes the
+    segments; the median ignores a round that another tenant of the machine disturbed. The totals and
+    the median ratios need not divide exactly."""
     chunk = []
-    for runner in (a, b):  # warm up and size the segments
+    for runner in runners:  # warm up and size the segments
         start = time.perf_counter()
         runner.run(BURST)
         chunk.append(max(BURST, int(BURST * segment / (time.perf_counter() - start))))
-    elapsed, steps, ratios = [0.0, 0.0], [0, 0], []
+    k = len(runners)
+    elapsed, steps, ratios = [0.0] * k, [0] * k, []
     while sum(elapsed) < seconds or len(ratios) < 3:
-        rates = [0.0, 0.0]
-        for i in ((0, 1) if len(ratios) % 2 == 0 else (1, 0)):
+        rates = [0.0] * k
+        for i in (range(k) if len(ratios) % 2 == 0 else reversed(range(k))):
             start = time.perf_counter()
-            (a, b)[i].run(chunk[i])
+            runners[i].run(chunk[i])
             took = time.perf_counter() - start
             elapsed[i] += took
             steps[i] += chunk[i]
             rates[i] = chunk[i] / took
             chunk[i] = max(BURST, int(chunk[i] * segment / took))
-        ratios.append(rates[0] / rates[1])
-    return steps[0] * n_envs / elapsed[0], steps[1] * n_envs / elapsed[1], float(np.median(ratios))
+        ratios.append([rates[0] / rate for rate in rates[1:]])
+    totals = [s * n_envs / e for s, e in zip(steps, elapsed)]
+    return totals, [float(x) for x in np.median(np.array(ratios), axis=0)]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="jv at N=64 on both tasks only")
-    parser.add_argument("--seconds", type=float, default=4.0, help="measuring time per point (env and bound together)")
+    parser.add_argument("--seconds", type=float, default=6.0, help="measuring time per point (env and bounds together)")
     parser.add_argument("--spaces", nargs="+", choices=ACTION_SPACE_NAMES, help="only these action spaces")
     parser.add_argument("--sizes", nargs="+", type=int, help="only these N")
     parser.add_argument("--repeat", type=int, default=1, help="measure each point this many times (adds a 'repeat' key)")
@@ -121,16 +158,19 @@ def main() -> None:
     torch.set_num_threads(1)
     for task in ("reach", "push"):
         for n_envs in sizes:
-            bound = PhysicsBound(load_config([f"task={task}"]), n_envs)
+            task_cfg = load_config([f"task={task}"])
+            bound, batch_bound = PhysicsBound(task_cfg, n_envs), BatchBound(task_cfg, n_envs)
             for space in spaces:
                 env = RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
                 for repeat in range(args.repeat):
-                    rate, bound_rate, fraction = interleaved_rates(env, bound, n_envs, args.seconds)
+                    (rate, bound_rate, batch_rate), (fraction, batch_fraction) = interleaved_rates(
+                        [env, bound, batch_bound], n_envs, args.seconds)
                     row = {"task": task, "action_space": space, "n_envs": n_envs, "steps_per_s": round(rate),
-                           "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3)}
+                           "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3),
+                           "batch_bound_steps_per_s": round(batch_rate), "fraction_of_batch_bound": round(batch_fraction, 3)}
                     print(json.dumps(row | ({"repeat": repeat} if args.repeat > 1 else {})), flush=True)
                 env.close()
-            bound.close()
+            bound.close(), batch_bound.close()
 
 
 if __name__ == "__main__":

@@ -62,7 +62,7 @@ def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool 
     action_space = make_action_space(cfg)
     randomization = _object_randomization(cfg, model)
     backend = SimBackend(model, n_worlds, make_impedance(cfg, action_space), round(s.physics_hz / s.policy_hz),
-                         n_threads=s.n_threads, max_joint_speed=s.max_joint_speed, per_world_models=randomization is not None)
+                         n_threads=s.n_threads, max_joint_speed=s.max_joint_speed)
     return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(model), cfg.task.episode_steps, seed,
                        randomization=randomization, track_constraints=track_constraints)
 

@@ -1,24 +1,24 @@
-"""The training simulation: N MuJoCo worlds stepped together by `mujoco.rollout`.
+"""The training simulation: N MuJoCo worlds stepped together by one `mujoco.batch.Batch`.
 
 The joint impedance controller runs as MuJoCo actuators (see control/jic.py), so a whole policy step
-(all controller ticks of all worlds) is one multi-threaded rollout call. Per-world models let push
-randomise each box's friction and mass.
+(all controller ticks of all worlds) is one multi-threaded call. Per-world values of model fields let
+push randomise each box's friction and mass without a model per world.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from mujoco import rollout
+from mujoco.batch import Batch
 
 from pipeline.control.action_spaces import JointCommand
 from pipeline.control.jic import JointImpedance
 from pipeline.control.targets import JointTargets
 from pipeline.robot.limits import N_JOINTS
 
-_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # [time, qpos, qvel]
+# The model fields a backend lets the environment set per world (see ObjectRandomization).
+PER_WORLD_FIELDS = ("body_mass", "body_inertia", "geom_friction")
 
 
 @dataclass
@@ -33,34 +33,34 @@ class Ticks:
 
 
 class SimBackend:
-    """Physics + joint impedance controller for N worlds, advanced one policy step at a time."""
+    """Physics + joint impedance controller for N worlds, advanced one policy step at a time.
+
+    `mujoco.batch.Batch` rather than `mujoco.rollout`: on this scene it steps 4-12% faster, and it
+    gives model fields per-world values, where rollout needs one MjModel per world (which cost push's
+    randomised worlds 8% of the physics rate at N = 256 and 28% at N = 1024; bench/per_world_models.py).
+    """
 
     def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,
-                 n_threads: int = 2, max_joint_speed: float = 20.0, per_world_models: bool = False):
+                 n_threads: int = 2, max_joint_speed: float = 20.0):
         self.n_worlds, self.ticks_per_step, self.dt = n_worlds, ticks_per_step, model.opt.timestep
         self.impedance = impedance
         impedance.configure_actuators(model)
         self.model = model
-        self.per_world_models = per_world_models
-        self.models = [copy.deepcopy(model) for _ in range(n_worlds)] if per_world_models else [model] * n_worlds
         self.nq, self.nv = model.nq, model.nv
         self.max_joint_speed = max_joint_speed
-        self._datas = [mujoco.MjData(model) for _ in range(max(1, n_threads))]
-        self._pool = rollout.Rollout(nthread=n_threads if n_threads > 1 else 0)
-        self.state = np.zeros((n_worlds, mujoco.mj_stateSize(model, _STATE)))
+        self.batch = Batch(model, n_worlds, nthread=max(1, n_threads))  # threads including the caller's
+        self.state = self.batch.state  # (N, nstate) rows of mjSTATE_INTEGRATION, the worlds' whole state
+        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")  # live views of the rows
         self.targets = JointTargets(n_worlds)
-        self._outputs: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._records: dict[int, dict] = {}
         self.applied_tau = np.zeros((n_worlds, N_JOINTS))
         self.controller_tau = np.zeros((n_worlds, N_JOINTS))
 
-    # State views -------------------------------------------------------------------------------
-    @property
-    def qpos(self) -> np.ndarray:
-        return self.state[:, 1 : 1 + self.nq]
-
-    @property
-    def qvel(self) -> np.ndarray:
-        return self.state[:, 1 + self.nq : 1 + self.nq + self.nv]
+    def per_world(self, field: str) -> np.ndarray:
+        """The live (N, ...) per-world values of a model field, one of PER_WORLD_FIELDS."""
+        if field not in PER_WORLD_FIELDS:
+            raise ValueError(f"unknown per-world field {field!r}; valid: {', '.join(PER_WORLD_FIELDS)}")
+        return self.batch.expand(field)
 
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions and velocities as the controller and the policy see them."""
@@ -68,8 +68,9 @@ class SimBackend:
 
     def reset(self, mask: np.ndarray, qpos: np.ndarray) -> None:
         """Place the masked worlds at qpos (rows for the masked worlds only), at rest."""
-        self.state[mask] = 0.0
-        self.state[mask, 1 : 1 + self.nq] = qpos
+        worlds = np.flatnonzero(mask)
+        self.batch.reset(worlds, stage=mujoco.mjtStage.mjSTAGE_NONE)  # time, velocities, warm start, controls: 0
+        self.qpos[worlds] = qpos
         self.applied_tau[mask] = 0.0
         self.controller_tau[mask] = 0.0
         self.targets.reset(self.qpos[:, :N_JOINTS], mask)
@@ -78,43 +79,38 @@ class SimBackend:
         """Run one policy step of n_ticks controller ticks (default: ticks_per_step); returns the tick
         trajectory and a mask of worlds that went unstable."""
         n_ticks = n_ticks or self.ticks_per_step
-        if n_ticks not in self._outputs:
-            self._outputs[n_ticks] = (np.zeros((self.n_worlds, n_ticks, self.state.shape[1])),
-                                      np.zeros((self.n_worlds, n_ticks, self.model.nsensordata)))
-        states, sensors = self._outputs[n_ticks]
         q_d, dq_d, tau_ff = self.targets.ticks(command, n_ticks, self.dt)
         control = np.ascontiguousarray(self.impedance.actuator_ctrl(q_d, dq_d, tau_ff))
-        self._pool.rollout(self.models, self._datas, self.state, control, state=states, sensordata=sensors,
-                           nstep=n_ticks, skip_checks=True)
-        q = states[:, :, 1 : 1 + N_JOINTS]
-        dq = states[:, :, 1 + self.nq : 1 + self.nq + N_JOINTS]
-        tau = sensors[:, :, :N_JOINTS]
-        unstable = ~np.all(np.isfinite(states[:, -1]), axis=1) | np.any(np.abs(dq[:, -1]) > self.max_joint_speed, axis=1)
-        self.state[:] = states[:, -1]
-        self.applied_tau = tau[:, -1].copy()
+        records = self.batch.rollout(n_ticks, control, record=("qpos", "qvel", "sensordata"),
+                                     out=self._records.get(n_ticks))
+        self._records[n_ticks] = records
+        q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
+        sensors = records["sensordata"]
+        unstable = (~np.all(np.isfinite(self.qpos), axis=1) | ~np.all(np.isfinite(self.qvel), axis=1)
+                    | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1))
+        self.applied_tau = sensors[:, -1, :N_JOINTS].copy()
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
-        return Ticks(q.copy(), dq.copy(), tau.copy(), q_d, self.dt), unstable
+        return Ticks(q.copy(), dq.copy(), sensors[:, :, :N_JOINTS].copy(), q_d, self.dt), unstable
 
     def state_dict(self) -> dict:
         state = {"state": self.state.copy(), "q_d": self.targets.q_d.copy(), "applied_tau": self.applied_tau.copy(),
                  "controller_tau": self.controller_tau.copy()}
-        if self.per_world_models:  # the randomised box parameters are part of the worlds' state
-            state["body_mass"] = np.array([m.body_mass.copy() for m in self.models])
-            state["body_inertia"] = np.array([m.body_inertia.copy() for m in self.models])
-            state["geom_friction"] = np.array([m.geom_friction.copy() for m in self.models])
+        for field in PER_WORLD_FIELDS:  # randomised box parameters are part of the worlds' state
+            values = self.batch.expanded(field)
+            if values is not None:
+                state[field] = values.copy()
         return state
 
     def load_state_dict(self, state: dict) -> None:
         self.state[:] = state["state"]
         self.targets.q_d[:] = state["q_d"]
         self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]
-        if "body_mass" in state:
-            for i, model in enumerate(self.models):
-                model.body_mass[:], model.body_inertia[:], model.geom_friction[:] = (
-                    state["body_mass"][i], state["body_inertia"][i], state["geom_friction"][i])
+        for field in PER_WORLD_FIELDS:
+            if field in state:
+                self.per_world(field)[:] = state[field]
 
     def close(self) -> None:
-        self._pool.close()
+        self.batch = None
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (N, 3) and orientation quaternion (N, 4) of the pushed object."""

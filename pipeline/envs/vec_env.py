@@ -38,17 +38,15 @@ class ObjectRandomization:
 
     def __init__(self, friction: tuple[float, float], mass: tuple[float, float], geom: int, body: int):
         self.friction, self.mass, self.geom, self.body = friction, mass, geom, body
-        self._nominal = None
 
-    def apply(self, models, worlds: np.ndarray, rng: np.random.Generator) -> None:
-        if self._nominal is None:
-            self._nominal = (float(models[0].body_mass[self.body]), models[0].body_inertia[self.body].copy())
-        mass0, inertia0 = self._nominal
-        for i in worlds:
-            mass = rng.uniform(*self.mass)
-            models[i].geom_friction[self.geom, 0] = rng.uniform(*self.friction)
-            models[i].body_mass[self.body] = mass
-            models[i].body_inertia[self.body] = inertia0 * (mass / mass0)
+    def apply(self, backend, worlds: np.ndarray, rng: np.random.Generator) -> None:
+        """Draw new parameters for the given worlds (indices) into the backend's per-world model fields."""
+        model = backend.model  # the nominal box, which the per-world values scale
+        mass = rng.uniform(*self.mass, len(worlds))
+        friction = rng.uniform(*self.friction, len(worlds))
+        backend.per_world("geom_friction")[worlds, self.geom, 0] = friction
+        backend.per_world("body_mass")[worlds, self.body] = mass
+        backend.per_world("body_inertia")[worlds, self.body] = model.body_inertia[self.body] * (mass / model.body_mass[self.body])[:, None]
 
 
 class PandaVecEnv:
@@ -103,7 +101,7 @@ class PandaVecEnv:
         if self.task.has_object:
             qpos = np.concatenate([start.q, start.obj, np.tile(IDENTITY_QUAT, (len(worlds), 1))], axis=1)
             if self.randomization is not None:
-                self.randomization.apply(self.backend.models, worlds, self.rng)
+                self.randomization.apply(self.backend, worlds, self.rng)
         self.backend.reset(mask, qpos)
         self.goal[mask] = start.goal
         self.steps[mask] = 0

@@ -50,8 +50,9 @@ def _world_snapshot(env, i: int) -> dict:
         "obs": env.obs[i].copy(), "previous_action": env.previous_action[i].copy(),
         "target": env.action_space.integrator.previous[i].copy(), "fb_q": env.fb.q[i].copy(),
     }
-    model = env.backend.models[i]
-    snapshot["friction"], snapshot["mass"] = model.geom_friction.copy(), model.body_mass.copy()
+    if env.randomization is not None:
+        snapshot["friction"] = env.backend.per_world("geom_friction")[i].copy()
+        snapshot["mass"] = env.backend.per_world("body_mass")[i].copy()
     return snapshot
 
 
@@ -158,8 +159,8 @@ def test_masked_reset_leaves_the_other_worlds_untouched(task, space):
         for i in (1, 3):
             assert after[i]["steps"] == 0
             assert not np.array_equal(before[i]["state"], after[i]["state"])
-            np.testing.assert_array_equal(after[i]["state"][1 + env.backend.nq:], 0.0)  # at rest
-            np.testing.assert_array_equal(after[i]["q_d"], after[i]["state"][1:1 + N_JOINTS])
+            np.testing.assert_array_equal(env.backend.qvel[i], 0.0)  # at rest
+            np.testing.assert_array_equal(after[i]["q_d"], env.backend.qpos[i, :N_JOINTS])
         # The untouched worlds go on exactly as a copy of the environment that was never reset.
         twin = _env(task, space)
         twin.reset()
@@ -265,15 +266,15 @@ def test_push_randomises_the_box_per_world_and_episode():
     try:
         env.reset()
         geom, body = env.randomization.geom, env.randomization.body
-        friction = np.array([m.geom_friction[geom, 0] for m in env.backend.models])
-        mass = np.array([m.body_mass[body] for m in env.backend.models])
+        friction = env.backend.per_world("geom_friction")[:, geom, 0].copy()
+        mass = env.backend.per_world("body_mass")[:, body].copy()
         low_f, high_f = _config("push", "jv").dr.friction
         low_m, high_m = _config("push", "jv").dr.mass
         assert np.all((friction >= low_f) & (friction <= high_f)) and len(set(friction)) == 8
         assert np.all((mass >= low_m) & (mass <= high_m)) and len(set(mass)) == 8
         env.reset(np.array([True] + [False] * 7))
-        assert env.backend.models[0].geom_friction[geom, 0] != friction[0]
-        assert [m.geom_friction[geom, 0] for m in env.backend.models[1:]] == list(friction[1:])
+        assert env.backend.per_world("geom_friction")[0, geom, 0] != friction[0]
+        np.testing.assert_array_equal(env.backend.per_world("geom_friction")[1:, geom, 0], friction[1:])
     finally:
         env.close()
 
