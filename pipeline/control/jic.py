@@ -5,7 +5,7 @@ One law, two realisations that tests hold equal:
   feedback, adding g(q) from their own nominal model);
 - `configure_actuators()` + `actuator_ctrl()` split it over MuJoCo's affine actuators
   (force = ctrl + bias_1 q + bias_2 dq) with MuJoCo's gravity compensation added at the joints,
-  which lets `mujoco.rollout` run the controller inside its threads in the training simulation.
+  which lets `mujoco.batch` run the controller inside its threads in the training simulation.
 """
 from __future__ import annotations
 

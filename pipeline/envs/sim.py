@@ -51,6 +51,9 @@ class SimBackend:
         self.batch = Batch(model, n_worlds, nthread=max(1, n_threads))  # threads including the caller's
         self.state = self.batch.state  # (N, nstate) rows of mjSTATE_INTEGRATION, the worlds' whole state
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")  # live views of the rows
+        # A fresh batch's rows hold MuJoCo's reset state (qpos0, at rest, no warm start, zero controls);
+        # writing that row is Batch.reset without its per-world cost (2 us a world).
+        self._reset_row = self.state[0].copy()
         self.targets = JointTargets(n_worlds)
         self._records: dict[int, dict] = {}
         self.applied_tau = np.zeros((n_worlds, N_JOINTS))
@@ -68,9 +71,8 @@ class SimBackend:
 
     def reset(self, mask: np.ndarray, qpos: np.ndarray) -> None:
         """Place the masked worlds at qpos (rows for the masked worlds only), at rest."""
-        worlds = np.flatnonzero(mask)
-        self.batch.reset(worlds, stage=mujoco.mjtStage.mjSTAGE_NONE)  # time, velocities, warm start, controls: 0
-        self.qpos[worlds] = qpos
+        self.state[mask] = self._reset_row
+        self.qpos[mask] = qpos
         self.applied_tau[mask] = 0.0
         self.controller_tau[mask] = 0.0
         self.targets.reset(self.qpos[:, :N_JOINTS], mask)

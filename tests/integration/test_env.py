@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -173,6 +174,26 @@ def test_masked_reset_leaves_the_other_worlds_untouched(task, space):
         np.testing.assert_array_equal(r_env.obs[[0, 2]], r_twin.obs[[0, 2]])
         np.testing.assert_array_equal(r_env.reward[[0, 2]], r_twin.reward[[0, 2]])
         twin.close()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_a_backend_reset_is_mujocos_reset(task):
+    # The backend writes a stored reset row instead of calling Batch.reset (which costs 2 us a world):
+    # after some stepping, the reset worlds' rows must equal what MuJoCo's own reset gives.
+    env = _env(task, "jv")
+    try:
+        env.reset()
+        for a in _actions(4, 3, N, env.action_space.dim):
+            env.step(a)
+        mask = np.array([True, False, True, False])
+        qpos = env.backend.qpos[mask].copy()
+        env.backend.reset(mask, qpos)
+        mine = env.backend.state[mask].copy()
+        env.backend.batch.reset(np.flatnonzero(mask), stage=mujoco.mjtStage.mjSTAGE_NONE)
+        env.backend.qpos[mask] = qpos
+        np.testing.assert_array_equal(mine, env.backend.state[mask])
     finally:
         env.close()
 
