@@ -36,27 +36,46 @@ def load(name: str) -> pd.DataFrame | None:
     return pd.DataFrame(rows) if rows else None
 
 
+def _fractions(df: pd.DataFrame, column: str) -> pd.DataFrame:
+    keys = ["task", "action_space"]
+    fractions = df.pivot_table(index=keys, columns="n_envs", values=column)
+    fractions.columns = [f"N={c}" for c in fractions.columns]
+    best = df.loc[df.groupby(keys)[column].idxmax()].set_index(keys)
+    fractions["best"] = [f"{f:.3f} (N={n})" for f, n in zip(best[column], best["n_envs"])]
+    return fractions.round(3).reset_index()
+
+
+def _bounds(df: pd.DataFrame, column: str) -> pd.DataFrame:
+    # Each space's bound is measured beside it; the table gives the median over the spaces.
+    bounds = df.groupby(["task", "n_envs"])[column].median().unstack().astype(int)
+    bounds.columns = [f"N={c}" for c in bounds.columns]
+    return bounds.reset_index()
+
+
 def env_table(df: pd.DataFrame) -> str:
     keys = ["task", "action_space"]
     rates = df.pivot_table(index=keys, columns="n_envs", values="steps_per_s").round(0).astype(int)
     rates.columns = [f"N={c}" for c in rates.columns]
-    fractions = df.pivot_table(index=keys, columns="n_envs", values="fraction_of_bound")
-    fractions.columns = [f"N={c}" for c in fractions.columns]
-    best = df.loc[df.groupby(keys)["fraction_of_bound"].idxmax()].set_index(keys)
-    fractions["best"] = [f"{f:.3f} (N={n})" for f, n in zip(best["fraction_of_bound"], best["n_envs"])]
-    # Each space's bound is measured beside it; the table gives the median over the spaces.
-    bounds = df.groupby(["task", "n_envs"])["bound_steps_per_s"].median().unstack().astype(int)
-    bounds.columns = [f"N={c}" for c in bounds.columns]
-    return ("Policy steps per second of the batched TorchRL env (random actions):\n\n" + rates.reset_index().to_markdown(index=False)
-            + "\n\nFraction of the physics bound (the median ratio of alternating env and bound segments):\n\n"
-            + fractions.round(3).reset_index().to_markdown(index=False)
-            + "\n\nPhysics bound (mujoco.rollout, same scene and substeps, 2 threads, constant controls), policy steps/s,"
-            " median over the spaces' measurements:\n\n" + bounds.reset_index().to_markdown(index=False))
+    parts = ["Policy steps per second of the batched TorchRL env (random actions):\n\n" + rates.reset_index().to_markdown(index=False),
+             "Fraction of the physics bound, the issue's: mujoco.rollout of the same scene and substeps, 2 threads, constant"
+             " controls (the median ratio of alternating env and bound segments):\n\n" + _fractions(df, "fraction_of_bound").to_markdown(index=False)]
+    if "fraction_of_batch_bound" in df:
+        parts.append("Fraction of the batch bound: mujoco.batch.Batch, the env's own physics engine, on the same scene,"
+                     " substeps, threads and recorded fields, constant controls:\n\n"
+                     + _fractions(df, "fraction_of_batch_bound").to_markdown(index=False))
+    parts.append("Physics bound (mujoco.rollout), policy steps/s, median over the spaces' measurements:\n\n"
+                 + _bounds(df, "bound_steps_per_s").to_markdown(index=False))
+    if "batch_bound_steps_per_s" in df:
+        parts.append("Batch bound (mujoco.batch.Batch), policy steps/s, median over the spaces' measurements:\n\n"
+                     + _bounds(df, "batch_bound_steps_per_s").to_markdown(index=False))
+    return "\n\n".join(parts)
 
 
 def repeats_table(df: pd.DataFrame) -> str:
-    spread = df.groupby(["task", "action_space", "n_envs"])["fraction_of_bound"].agg(["min", "median", "max", "count"])
-    return ("How much one point of the table above varies: the fraction of the bound over repeated measurements"
+    columns = [c for c in ("fraction_of_bound", "fraction_of_batch_bound") if c in df]
+    spread = df.groupby(["task", "action_space", "n_envs"])[columns].agg(["min", "median", "max"])
+    spread.columns = [f"{column} {stat}" for column, stat in spread.columns]
+    return ("How much one point of the table above varies: the fractions of the bounds over repeated measurements"
             " in one run:\n\n" + spread.reset_index().to_markdown(index=False))
 
 

@@ -35,9 +35,10 @@ class Ticks:
 class SimBackend:
     """Physics + joint impedance controller for N worlds, advanced one policy step at a time.
 
-    `mujoco.batch.Batch` rather than `mujoco.rollout`: on this scene it steps 4-12% faster, and it
-    gives model fields per-world values, where rollout needs one MjModel per world (which cost push's
-    randomised worlds 8% of the physics rate at N = 256 and 28% at N = 1024; bench/per_world_models.py).
+    `mujoco.batch.Batch` rather than `mujoco.rollout`: on these scenes it steps 6% faster at N = 1024
+    and 14-26% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
+    per-world values at no cost, where rollout needs one MjModel per world (which ran push at 0.72 of
+    a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9).
     """
 
     def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,
@@ -104,6 +105,9 @@ class SimBackend:
         return state
 
     def load_state_dict(self, state: dict) -> None:
+        if state["state"].shape != self.state.shape:  # another scene, N, or a checkpoint of the rollout backend
+            raise ValueError(f"checkpoint holds world states of shape {state['state'].shape}; this backend's are "
+                             f"{self.state.shape} (N worlds x mjSTATE_INTEGRATION of its scene)")
         self.state[:] = state["state"]
         self.targets.q_d[:] = state["q_d"]
         self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]

@@ -366,3 +366,14 @@ def test_the_sim_backend_flags_overspeed_and_nan():
         np.testing.assert_array_equal(unstable, [False, True, False, True])
     finally:
         env.close()
+
+
+def test_a_checkpoint_of_other_worlds_is_refused_by_name():
+    # A checkpoint from another scene, N or backend layout would silently scramble the worlds' states.
+    reach, push = _env("reach", "jv"), _env("push", "jv")
+    try:
+        reach.reset(), push.reset()
+        with pytest.raises(ValueError, match=r"world states of shape \(4, \d+\); this backend's are \(4, \d+\)"):
+            reach.backend.load_state_dict(push.backend.state_dict())
+    finally:
+        reach.close(), push.close()
