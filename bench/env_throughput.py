@@ -7,7 +7,8 @@ same substeps, constant controls). Prints one JSON object per line:
 
 The env steps its physics with mujoco.batch.Batch, which runs this scene faster than mujoco.rollout;
 the second bound is that engine's bare rate (same scene, threads, substeps and recorded fields, constant
-controls, one shared model), so fraction_of_batch_bound says what the env itself adds to its physics.
+controls, one shared model), so fraction_of_batch_bound says what the env adds to the bare physics of
+the resting scene: its own work, and whatever more a moving, resetting arm costs the physics.
 
     python bench/env_throughput.py            # 13 spaces x 2 tasks x N in {1, 16, 64, 256, 1024}
     python bench/env_throughput.py --quick    # jv at N=64 on both tasks
@@ -84,7 +85,7 @@ class BatchBound:
     def __init__(self, cfg, n_envs: int):
         model, data = _resting_scene(cfg)
         self.substeps = round(cfg.sim.physics_hz / cfg.sim.policy_hz)
-        self.batch = Batch(model, n_envs, nthread=cfg.sim.n_threads)
+        self.batch = Batch(model, n_envs, nthread=max(1, cfg.sim.n_threads))  # as the env backend
         self.batch.bind("qpos")[:] = data.qpos
         self.control = np.zeros((n_envs, self.substeps, model.nu))
         self.records = None

@@ -3,5 +3,5 @@ physics_hz: 120
 policy_hz: 60
 armature: 0.1           # kg m^2 per joint: keeps the 120 Hz impedance loop stable
 joint_damping: 1.0      # Nms/rad per joint
-n_threads: 2            # mujoco.rollout threads
+n_threads: 2            # mujoco.batch threads, the caller's included
 max_joint_speed: 20.0   # rad/s; a world beyond it (or with NaN) is flagged unstable and reset

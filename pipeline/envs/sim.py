@@ -19,6 +19,9 @@ from pipeline.robot.limits import N_JOINTS
 
 # The model fields a backend lets the environment set per world (see ObjectRandomization).
 PER_WORLD_FIELDS = ("body_mass", "body_inertia", "geom_friction")
+# What a checkpoint's world states are; training's resume fingerprint includes it, so a run folder
+# written by another layout (the earlier mujoco.rollout backend's FULLPHYSICS rows) is not resumed.
+STATE_LAYOUT = "mujoco.batch mjSTATE_INTEGRATION"
 
 
 @dataclass
@@ -38,7 +41,9 @@ class SimBackend:
     `mujoco.batch.Batch` rather than `mujoco.rollout`: on these scenes it steps 6% faster at N = 1024
     and 14-26% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
     per-world values at no cost, where rollout needs one MjModel per world (which ran push at 0.72 of
-    a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9).
+    a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9). At N = 1 its
+    per-call overhead makes it slower (0.6-0.7 of rollout's bare rate), which costs single-world
+    evaluation up to 15% of its speed (bench/eval.py).
     """
 
     def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,
@@ -116,7 +121,9 @@ class SimBackend:
                 self.per_world(field)[:] = state[field]
 
     def close(self) -> None:
-        self.batch = None
+        # The views of the state rows keep the batch (and its threads) alive: drop them all.
+        self.batch = self.state = self.qpos = self.qvel = None
+        self._records.clear()
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (N, 3) and orientation quaternion (N, 4) of the pushed object."""

@@ -1,7 +1,7 @@
 """The "real" robot behind one interface (DESIGN §4).
 
 A real-robot backend has the training simulation's backend interface (pipeline/envs/sim.py):
-`n_worlds, models, controller_tau, measured(), object_pose(), reset(mask, qpos), step(command) ->
+`n_worlds, model, controller_tau, measured(), object_pose(), reset(mask, qpos), step(command) ->
 (Ticks, unstable), close()`, so PandaVecEnv, the tasks and the action spaces run on it unchanged.
 
 - `twin` (pipeline/real/twin.py): a MuJoCo world of its own at 1 kHz with Franka's safety layer and

@@ -18,6 +18,7 @@ from torchrl.collectors import Collector
 from pipeline import checkpoint
 from pipeline.config import Config, ConfigError
 from pipeline.envs.factory import make_sim_env
+from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
 from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, build_agent
@@ -35,6 +36,7 @@ def fingerprint(cfg: Config) -> str:
 
     setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
+    kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -75,8 +77,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     if path.exists():
         state = checkpoint.load(path)
         if state.get("fingerprint") != fingerprint(cfg):
-            raise ConfigError(f"{run_dir} holds a checkpoint of a different setup (task, action space, controller, sim, dr or "
-                              f"seed differ); delete the folder or choose another paths.root to start afresh")
+            raise ConfigError(f"{run_dir} holds a checkpoint of a different setup (task, action space, controller, sim, dr, "
+                              f"seed or the simulation's state layout differ); delete the folder or choose another paths.root to start afresh")
         actor.load_state_dict(state["actor"]), critic.load_state_dict(state["critic"])
         optimizer.load_state_dict(state["optimizer"])
         vec_env.load_state_dict(state["env"])

@@ -73,3 +73,15 @@ def test_killed_training_resumes_exactly(tmp_path):
         assert not different, f"{part} weights differ after the resume: {different}"
     # The raw file loads without pickled objects (numpy arrays stored as tensors).
     torch.load(killed_dir / "checkpoint.pt", weights_only=True)
+
+
+def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
+    # The fingerprint a resume checks covers the simulation's state layout: a run folder written by
+    # another backend (its world states would not fit) is refused up front, not deep in loading.
+    from pipeline.compose import load_config
+    from pipeline.stages import train
+
+    cfg = load_config([])
+    before = train.fingerprint(cfg)
+    monkeypatch.setattr(train, "STATE_LAYOUT", "mujoco.rollout mjSTATE_FULLPHYSICS")
+    assert train.fingerprint(cfg) != before
