@@ -42,8 +42,8 @@ class SimBackend:
     and 14-26% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
     per-world values at no cost, where rollout needs one MjModel per world (which ran push at 0.72 of
     a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9). At N = 1 its
-    per-call overhead makes it slower (0.6-0.7 of rollout's bare rate), which costs single-world
-    evaluation up to 15% of its speed (bench/eval.py).
+    per-call overhead makes its bare rate lower (0.6-0.7 of rollout's, 6.5 us more per step), about
+    1% of a single-world env step.
     """
 
     def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,
