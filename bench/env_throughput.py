@@ -56,7 +56,6 @@ class PhysicsBound:
     def __init__(self, cfg, n_envs: int):
         self.model, data = _resting_scene(cfg)
         self.substeps = round(cfg.sim.physics_hz / cfg.sim.policy_hz)
-        self.n_envs = n_envs
         self.data = [data] + [mujoco.MjData(self.model) for _ in range(cfg.sim.n_threads - 1)]
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state = np.zeros(mujoco.mj_stateSize(self.model, spec))

@@ -58,22 +58,19 @@ def env_table(df: pd.DataFrame) -> str:
     rates.columns = [f"N={c}" for c in rates.columns]
     parts = ["Policy steps per second of the batched TorchRL env (random actions):\n\n" + rates.reset_index().to_markdown(index=False),
              "Fraction of the physics bound, the issue's: mujoco.rollout of the same scene and substeps, 2 threads, constant"
-             " controls (the median ratio of alternating env and bound segments):\n\n" + _fractions(df, "fraction_of_bound").to_markdown(index=False)]
-    if "fraction_of_batch_bound" in df:
-        parts.append("Fraction of the batch bound: mujoco.batch.Batch, the env's own physics engine, on the same scene,"
-                     " substeps, threads and recorded fields, constant controls:\n\n"
-                     + _fractions(df, "fraction_of_batch_bound").to_markdown(index=False))
-    parts.append("Physics bound (mujoco.rollout), policy steps/s, median over the spaces' measurements:\n\n"
-                 + _bounds(df, "bound_steps_per_s").to_markdown(index=False))
-    if "batch_bound_steps_per_s" in df:
-        parts.append("Batch bound (mujoco.batch.Batch), policy steps/s, median over the spaces' measurements:\n\n"
-                     + _bounds(df, "batch_bound_steps_per_s").to_markdown(index=False))
+             " controls (the median ratio of alternating env and bound segments):\n\n" + _fractions(df, "fraction_of_bound").to_markdown(index=False),
+             "Fraction of the batch bound: mujoco.batch.Batch, the env's own physics engine, on the same scene,"
+             " substeps, threads and recorded fields, constant controls:\n\n"
+             + _fractions(df, "fraction_of_batch_bound").to_markdown(index=False),
+             "Physics bound (mujoco.rollout), policy steps/s, median over the spaces' measurements:\n\n"
+             + _bounds(df, "bound_steps_per_s").to_markdown(index=False),
+             "Batch bound (mujoco.batch.Batch), policy steps/s, median over the spaces' measurements:\n\n"
+             + _bounds(df, "batch_bound_steps_per_s").to_markdown(index=False)]
     return "\n\n".join(parts)
 
 
 def repeats_table(df: pd.DataFrame) -> str:
-    columns = [c for c in ("fraction_of_bound", "fraction_of_batch_bound") if c in df]
-    spread = df.groupby(["task", "action_space", "n_envs"])[columns].agg(["min", "median", "max"])
+    spread = df.groupby(["task", "action_space", "n_envs"])[["fraction_of_bound", "fraction_of_batch_bound"]].agg(["min", "median", "max"])
     spread.columns = [f"{column} {stat}" for column, stat in spread.columns]
     return ("How much one point of the table above varies: the fractions of the bounds over repeated measurements"
             " in one run:\n\n" + spread.reset_index().to_markdown(index=False))

@@ -213,27 +213,27 @@ class CartesianPosition(CartesianVelocity):
         return np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 6)
 
     def clip(self, v_d):
-        return self._clip_with_rotation(v_d)[0]
+        return np.concatenate([self._clip_position(v_d), rotations.to_6d(self._clip_rotation(v_d))], axis=-1)
 
-    def _clip_with_rotation(self, v_d):
+    def _clip_position(self, v_d):
+        return np.clip(v_d[:, :3], self.position_min, self.position_max)
+
+    def _clip_rotation(self, v_d):
         # Keep the rotation part a valid 6D representation, so a multi-step target cannot drift off it.
-        position = np.clip(v_d[:, :3], self.position_min, self.position_max)
-        rotation = rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0))
-        return np.concatenate([position, rotations.to_6d(rotation)], axis=-1), rotation
+        return rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0))
 
     def advance(self, reference, delta):
         # Gram-Schmidt in clip() can move a 6D entry up to about twice as far as its delta. Limit the
         # rotation step (geodesically, from the reference rotation) to the largest |delta| of the 6D
         # entries: every entry then moves at most that far, and the orientation target turns at most at
         # c * v_rot, as the step bound says.
-        v_d, rotation = self._clip_with_rotation(reference + delta)
+        target = reference + delta
         r_ref = rotations.from_6d(reference[:, 3:])
-        step = rotations.log_map(rotation @ rotations.transposed(r_ref))
+        step = rotations.log_map(self._clip_rotation(target) @ rotations.transposed(r_ref))
         angle = np.linalg.norm(step, axis=-1, keepdims=True)
         bound = np.abs(delta[:, 3:].T).max(axis=0)[:, None]  # a reduction across rows runs elementwise
         step = step * np.minimum(1.0, bound / np.maximum(angle, 1e-12))
-        v_d[:, 3:] = rotations.to_6d(rotations.exp_map(step) @ r_ref)
-        return v_d
+        return np.concatenate([self._clip_position(target), rotations.to_6d(rotations.exp_map(step) @ r_ref)], axis=-1)
 
     def command(self, v_d, fb):
         rotation_d = rotations.from_6d(v_d[:, 3:])

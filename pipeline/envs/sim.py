@@ -52,7 +52,6 @@ class SimBackend:
         self.impedance = impedance
         impedance.configure_actuators(model)
         self.model = model
-        self.nq, self.nv = model.nq, model.nv
         self.max_joint_speed = max_joint_speed
         self.batch = Batch(model, n_worlds, nthread=max(1, n_threads))  # threads including the caller's
         self.state = self.batch.state  # (N, nstate) rows of mjSTATE_INTEGRATION, the worlds' whole state
