@@ -38,11 +38,11 @@ class Ticks:
 class SimBackend:
     """Physics + joint impedance controller for N worlds, advanced one policy step at a time.
 
-    `mujoco.batch.Batch` rather than `mujoco.rollout`: on these scenes it steps 6% faster at N = 1024
-    and 14-26% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
+    `mujoco.batch.Batch` rather than `mujoco.rollout`: on these scenes it steps 1-4% faster at N = 1024
+    and 9-24% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
     per-world values at no cost, where rollout needs one MjModel per world (which ran push at 0.72 of
     a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9). At N = 1 its
-    per-call overhead makes its bare rate lower (0.6-0.7 of rollout's, 6.5 us more per step), about
+    per-call overhead makes its bare rate lower (0.6-0.75 of rollout's, 6-6.5 us more per step), about
     1% of a single-world env step.
     """
 
