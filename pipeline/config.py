@@ -17,6 +17,7 @@ from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTE
 TASK_NAMES = ("reach", "push")
 STAGES = ("train", "eval_sim", "eval_real", "replay", "metrics")
 REAL_BACKENDS = ("twin", "log")
+PRECISIONS = ("auto", "fp32", "bf16")
 
 
 class ConfigError(ValueError):
@@ -133,6 +134,7 @@ class TrainConfig:
     eval_every: int = MISSING  # PPO iterations between evaluations on the reach goal grid (sr_grid)
     torch_threads: int = MISSING
     progress: str = MISSING  # auto | bar | log | none
+    precision: str = "auto"  # PPO updates: auto (bf16 where the CPU has AMX or AVX512-BF16) | fp32 | bf16
 
 
 @dataclass
@@ -241,6 +243,7 @@ def _check(cfg: Config) -> None:
     _require(cfg.train.eval_every >= 1, f"train.eval_every={cfg.train.eval_every} must be >= 1 (PPO iterations between grid evaluations)")
     _require(cfg.train.torch_threads >= 1, f"train.torch_threads={cfg.train.torch_threads} must be >= 1")
     _require(cfg.train.progress in ("auto", "bar", "log", "none"), f"train.progress={cfg.train.progress!r} is unknown; valid: auto, bar, log, none")
+    _require(cfg.train.precision in PRECISIONS, f"train.precision={cfg.train.precision!r} is unknown; valid: {', '.join(PRECISIONS)}")
     _require(cfg.eval.episodes >= 1 and cfg.eval.n_envs >= 1, f"eval.episodes={cfg.eval.episodes} and eval.n_envs={cfg.eval.n_envs} must be >= 1")
     _require(cfg.real.backend in REAL_BACKENDS, f"real.backend={cfg.real.backend!r} is unknown; valid: {', '.join(REAL_BACKENDS)}")
     # conf/real/log.yaml marks log_path mandatory (???), but merging into the schema's default (None) drops that.

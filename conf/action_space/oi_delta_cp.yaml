@@ -4,7 +4,7 @@
 name: oi_delta_cp
 base: cp
 integrator: one_step
-c: 1.0                      # delta step bound, in units of the bound of dv/dt (jp: dq_max, jv: ddq_max, cp: v, cv: a)
+c: 6.0                      # the offset x_d - x realises the twist K_p (x_d - x): c = velocity_fraction / (pose_gain dt) = 0.5 * 60 / 5 reaches cp's velocity bound
 velocity_fraction: 0.5      # velocity limit of jv/cv/cp (and IK output) as a fraction of Franka's
 torque_fraction: 0.5        # jt: torque range as a fraction of Franka's tau_max
 position_min: [0.2, -0.6, 0.0]   # cp: position target box, m (robot base frame)

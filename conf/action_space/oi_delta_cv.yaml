@@ -4,7 +4,7 @@
 name: oi_delta_cv
 base: cv
 integrator: one_step
-c: 1.0                      # delta step bound, in units of the bound of dv/dt (jp: dq_max, jv: ddq_max, cp: v, cv: a)
+c: 0.5                      # = velocity_fraction: the target (or its rate) moves at most at the same fraction of Franka's limit of dv/dt as jv/cv/cp's velocities
 velocity_fraction: 0.5      # velocity limit of jv/cv/cp (and IK output) as a fraction of Franka's
 torque_fraction: 0.5        # jt: torque range as a fraction of Franka's tau_max
 position_min: [0.2, -0.6, 0.0]   # cp: position target box, m (robot base frame)

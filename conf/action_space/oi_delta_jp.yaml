@@ -4,7 +4,7 @@
 name: oi_delta_jp
 base: jp
 integrator: one_step
-c: 1.0                      # delta step bound, in units of the bound of dv/dt (jp: dq_max, jv: ddq_max, cp: v, cv: a)
+c: 2.5                      # the offset q_d - q realises dq ~ (K/D) (q_d - q) under the JIC: c = velocity_fraction (D/K) / dt = 0.5 * 0.083 * 60 makes joints 1-4 reach jv's velocity bound
 velocity_fraction: 0.5      # velocity limit of jv/cv/cp (and IK output) as a fraction of Franka's
 torque_fraction: 0.5        # jt: torque range as a fraction of Franka's tau_max
 position_min: [0.2, -0.6, 0.0]   # cp: position target box, m (robot base frame)

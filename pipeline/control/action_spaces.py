@@ -96,10 +96,25 @@ class BaseSpace:
     def rate_bound(self) -> np.ndarray:
         raise NotImplementedError
 
+    def centre(self) -> np.ndarray:
+        """s(0): the target a fresh policy (a ~ 0) asks for; the middle of the limits by default."""
+        low, high = self.limits()
+        return (low + high) / 2
+
     # Shared by every space: s(a) and the clip of the delta spaces.
     def scale(self, a: np.ndarray) -> np.ndarray:
+        """s(a): [-1, 0] linearly onto [v_min, centre], [0, 1] onto [centre, v_max]."""
         low, high = self.limits()
-        return low + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+        centre = self.centre()
+        a = np.clip(a, -1.0, 1.0)
+        return centre + a * np.where(a >= 0, high - centre, centre - low)
+
+    def unscale(self, v: np.ndarray) -> np.ndarray:
+        """s^-1(v): the action whose target is v (v within the limits), e.g. the action that holds a pose."""
+        low, high = self.limits()
+        centre = self.centre()
+        above, below = high - centre, centre - low
+        return np.where(v >= centre, (v - centre) / np.where(above > 0, above, 1.0), (v - centre) / np.where(below > 0, below, 1.0))
 
     def clip(self, v_d: np.ndarray) -> np.ndarray:
         low, high = self.limits()
@@ -135,6 +150,11 @@ class JointPosition(BaseSpace):
 
     def limits(self):
         return JOINT.q_min, JOINT.q_max
+
+    def centre(self):
+        # q_def, where episodes start: the joint range's middle lies 0.79 rad from it in joints 2, 4 and 7,
+        # so a fresh policy would first throw the arm there.
+        return Q_DEFAULT
 
     def feedback(self, fb):
         return fb.q
@@ -197,13 +217,21 @@ class CartesianPosition(CartesianVelocity):
 
     name, mode, dim = "cp", "velocity", 9
 
-    def __init__(self, position_min, position_max, pose_gain=5.0, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05):
+    def __init__(self, position_min, position_max, pose_gain=5.0, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05,
+                 default_pose: np.ndarray | None = None):
         super().__init__(velocity_fraction, nullspace_gain, ik_damping)
         self.position_min, self.position_max = np.asarray(position_min, float), np.asarray(position_max, float)
         self.pose_gain = pose_gain
+        # s(0): the tool's pose at q_def (position, 6D rotation), clipped into the limits; the middle
+        # of the 6D box is the zero vector, which is no rotation at all.
+        low, high = self.limits()
+        self.default_pose = np.clip(np.asarray(default_pose, float), low, high) if default_pose is not None else None
 
     def limits(self):
         return np.concatenate([self.position_min, -np.ones(6)]), np.concatenate([self.position_max, np.ones(6)])
+
+    def centre(self):
+        return super().centre() if self.default_pose is None else self.default_pose
 
     def feedback(self, fb):
         return np.concatenate([fb.ee.position, rotations.to_6d(fb.ee.rotation)], axis=-1)

@@ -1,18 +1,29 @@
 """Build action spaces, tasks and environments from a validated `Config`."""
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 
 from pipeline.config import Config
 from pipeline.control.action_spaces import (BASE_SPACES, INTEGRATORS, ActionSpace, CartesianPosition, CartesianVelocity,
                                             JointTorque, JointVelocity)
+from pipeline.control import rotations
 from pipeline.control.jic import JointImpedance
 from pipeline.envs.sim import SimBackend
 from pipeline.envs.tasks import Push, Reach, RewardScales, Task
 from pipeline.envs.vec_env import ObjectRandomization, PandaVecEnv
 from pipeline.robot.kinematics import PandaKinematics
+from pipeline.robot.limits import Q_DEFAULT
 from pipeline.robot.model import JointDynamics, load_scene
+
+
+@functools.cache
+def default_tool_pose() -> np.ndarray:
+    """The tool's pose at q_def as CP's control variable: position (3) and 6D rotation (6)."""
+    tool = PandaKinematics(load_scene("reach", 1.0 / 120))(Q_DEFAULT)
+    return np.concatenate([tool.position[0], rotations.to_6d(tool.rotation)[0]])
 
 
 def make_action_space(cfg: Config) -> ActionSpace:
@@ -25,7 +36,8 @@ def make_action_space(cfg: Config) -> ActionSpace:
     elif base_cls is CartesianVelocity:
         base = CartesianVelocity(a.velocity_fraction, c.nullspace_gain, c.ik_damping)
     elif base_cls is CartesianPosition:
-        base = CartesianPosition(a.position_min, a.position_max, a.pose_gain, a.velocity_fraction, c.nullspace_gain, c.ik_damping)
+        base = CartesianPosition(a.position_min, a.position_max, a.pose_gain, a.velocity_fraction, c.nullspace_gain, c.ik_damping,
+                                 default_pose=default_tool_pose())
     else:
         base = base_cls()
     return ActionSpace(base, INTEGRATORS[a.integrator], a.c, 1.0 / cfg.sim.policy_hz)

@@ -43,7 +43,7 @@ class GaussianHead(nn.Module):
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
 
     def forward(self, obs):
-        loc = self.body(self.norm(obs))
+        loc = self.body(self.norm(obs)).float()  # fp32 under bf16 autocast: log-probs and ratios stay exact
         return loc, self.log_std.clamp(-5.0, 1.0).exp().expand_as(loc)
 
 
@@ -53,7 +53,7 @@ class Critic(nn.Module):
         self.norm, self.body = norm, body
 
     def forward(self, obs):
-        return self.body(self.norm(obs))
+        return self.body(self.norm(obs)).float()  # fp32 under bf16 autocast: advantages and losses stay fp32
 
 
 def _mlp(in_dim: int, out_dim: int, hidden: list[int], last_gain: float) -> nn.Module:

@@ -18,7 +18,30 @@ from pipeline.rl.networks import make_agent
 log = logging.getLogger("pipeline.train")
 
 TRAIN_COLUMNS = ["iteration", "frames", "er_mean", "er_std", "success", "sr_grid", "episodes", "unstable",
-                 "loss_objective", "loss_critic", "seconds", "frames_per_s"]
+                 "loss_objective", "loss_critic", "seconds", "frames_per_s", "precision"]
+
+
+def cpu_has_fast_bf16() -> bool:
+    """Whether this CPU multiplies bf16 matrices natively (AMX or AVX512-BF16, read from Linux's
+    /proc/cpuinfo); elsewhere bf16 is emulated and slower than fp32."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split()
+    except OSError:
+        return False
+    return "amx_bf16" in flags or "avx512_bf16" in flags
+
+
+def resolve_precision(setting: str) -> str:
+    """train.precision -> "bf16" or "fp32" ("auto": bf16 where the CPU has it natively)."""
+    if setting == "auto":
+        return "bf16" if cpu_has_fast_bf16() else "fp32"
+    return setting
+
+
+def autocast(precision: str):
+    """The context the PPO update runs in: the networks' matrix products in bf16, everything the
+    loss computes from their (fp32-cast) outputs in fp32 (see networks.py)."""
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
 def network_sizes(cfg: Config) -> list[int]:

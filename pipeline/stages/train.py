@@ -21,7 +21,7 @@ from pipeline.envs.factory import make_sim_env
 from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
-from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, build_agent
+from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, autocast, build_agent, resolve_precision
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -37,6 +37,7 @@ def fingerprint(cfg: Config) -> str:
     setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
+    kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -61,6 +62,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     minibatch_size = frames_per_batch // ppo.minibatches
     iterations = math.ceil(train.frames / frames_per_batch)
     eval_every = cfg.train.eval_every
+    precision = resolve_precision(train.precision)
     torch.set_num_threads(train.torch_threads)
     torch.manual_seed(cfg.seed)
 
@@ -103,12 +105,13 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         if ppo.anneal_lr:
             for group in optimizer.param_groups:
                 group["lr"] = ppo.lr * (1.0 - (iteration - 1) / iterations)
-        with torch.no_grad():
+        with torch.no_grad(), autocast(precision):
             advantage(batch)
         flat = batch.reshape(-1)
         for _ in range(ppo.epochs):
             for index in torch.randperm(flat.shape[0]).split(minibatch_size):
-                losses = loss_module(flat[index])
+                with autocast(precision):
+                    losses = loss_module(flat[index])
                 loss = losses["loss_objective"] + losses["loss_critic"] + (losses["loss_entropy"] if "loss_entropy" in losses.keys() else 0.0)
                 optimizer.zero_grad()
                 loss.backward()
@@ -133,7 +136,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "sr_grid": sr_grid if graded else float("nan"),
             "episodes": episodes, "unstable": vec_env.unstable_total,
             "loss_objective": float(losses["loss_objective"].detach()), "loss_critic": float(losses["loss_critic"].detach()),
-            "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
+            "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9), "precision": precision,
         }
         train_log.append(row)
         tracker.log_metrics({k: row[k] for k in ("er_mean", "success", "sr_grid", "loss_objective", "loss_critic")}, step=frames)

@@ -55,8 +55,7 @@ def _kilohertz_env(cfg) -> PandaVecEnv:
 def _hold_action(env: PandaVecEnv) -> np.ndarray:
     space = env.action_space
     if space.name in ("jp", "cp"):
-        low, high = space.limits()
-        return 2.0 * (space.feedback(env.fb) - low) / (high - low) - 1.0  # s^-1 of the pose at q_def
+        return space.base.unscale(space.feedback(env.fb))  # s^-1 of the pose at q_def
     return np.zeros((env.n_worlds, space.dim))
 
 

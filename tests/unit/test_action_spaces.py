@@ -135,10 +135,11 @@ def test_scale_maps_the_unit_box_onto_the_limits(name):
     assert k == len(low)
     a = np.stack([-np.ones(k), np.ones(k), np.zeros(k), np.full(k, 0.5), np.full(k, -3.0), np.full(k, 3.0)])
     s = sp.base.scale(a)
+    centre = expected_centre(name)
     np.testing.assert_allclose(s[0], low, rtol=0, atol=1e-12)
     np.testing.assert_allclose(s[1], high, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(s[2], (low + high) / 2, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(s[3], low + 0.75 * (high - low), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[2], centre, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[3], centre + 0.5 * (high - centre), rtol=0, atol=1e-12)
     np.testing.assert_allclose(s[4], low, rtol=0, atol=1e-12)  # out-of-range actions saturate
     np.testing.assert_allclose(s[5], high, rtol=0, atol=1e-12)
 
@@ -151,16 +152,41 @@ def test_spaces_without_integrator_target_s_of_a(name):
     sp.reset(fb)
     a = np.array([-np.ones(sp.dim), np.ones(sp.dim), np.zeros(sp.dim)])
     command, v_d = sp(a, fb)
-    expected = np.stack([low, high, (low + high) / 2])
-    if name == "cp":
-        # Rotation part of s(a) is the 6D vector itself (limits +-1); the position maps onto the box.
-        np.testing.assert_allclose(v_d[:, :3], expected[:, :3], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(v_d[:, 3:], a[:, 3:], rtol=0, atol=1e-12)
-    else:
-        np.testing.assert_allclose(v_d, expected, rtol=0, atol=1e-12)
+    expected = np.stack([low, high, expected_centre(name)])
+    np.testing.assert_allclose(v_d, expected, rtol=0, atol=1e-12)
     assert command.mode == {"jt": "torque", "jp": "position", "jv": "velocity", "cp": "velocity", "cv": "velocity"}[name]
     if name in ("jt", "jp", "jv"):
         np.testing.assert_array_equal(command.value, v_d)  # the joint spaces pass v_d to the controller
+
+
+@pytest.mark.parametrize("name", ["jt", "jp", "jv", "cp", "cv"])
+def test_unscale_inverts_scale(name):
+    sp = space(name)
+    low, high = sp.limits()
+    v = np.random.default_rng(3).uniform(low, high, (50, sp.dim))
+    np.testing.assert_allclose(sp.base.scale(sp.base.unscale(v)), v, rtol=0, atol=1e-12)
+
+
+def expected_centre(name: str) -> np.ndarray:
+    """s(0): the start pose for the absolute position spaces, the middle of the limits otherwise."""
+    base = name.removeprefix("oi_delta_").removeprefix("mi_delta_")
+    if base in ("jp", "cp"):
+        if base == "jp":
+            return Q_DEFAULT
+        tool = PandaKinematics(load_scene("reach", 1 / 120))(Q_DEFAULT)
+        return np.concatenate([tool.position[0], rotations.to_6d(tool.rotation)[0]])
+    low, high = expected_limits(name)
+    return (low + high) / 2
+
+
+def test_a_fresh_policy_holds_the_start_pose():
+    """a = 0 asks JP for q_def and CP for the tool's pose at q_def (where every episode starts)."""
+    fb = random_feedback(np.random.default_rng(1), 2)
+    for name in ("jp", "cp"):
+        sp = space(name)
+        sp.reset(fb)
+        _, v_d = sp(np.zeros((2, sp.dim)), fb)
+        np.testing.assert_allclose(v_d, np.tile(expected_centre(name), (2, 1)), atol=1e-12)
 
 
 # Feedback: what each space measures -----------------------------------------------------------------
@@ -229,12 +255,12 @@ def test_one_step_integrator_clips_to_the_limits(name):
 
 
 def test_one_step_cp_clips_the_position_into_the_box():
-    sp = space("oi_delta_cp")
+    sp = space("oi_delta_cp", "action_space.c=1.0")
     low, high = expected_limits("oi_delta_cp")
     q = Q_DEFAULT.copy()
     q[1] -= 0.6  # arm lifted and pulled back: the end effector is behind the box's x_min = 0.2
     fb = feedback(q)
-    assert fb.ee.position[0, 0] < low[0] - expected_step_bound("oi_delta_cp")[0]
+    assert fb.ee.position[0, 0] < low[0] - expected_step_bound("oi_delta_cp", "action_space.c=1.0")[0]
     sp.reset(fb)
     _, v_d = sp(np.zeros((1, 9)), fb)
     assert v_d[0, 0] == low[0]
@@ -411,7 +437,7 @@ def test_jp_differentiates_q_d_at_the_controller_rate():
     a = np.stack([np.zeros(7), np.full(7, 0.1)])
     command, v_d = sp(a, fb)
     assert command.mode == "position"
-    np.testing.assert_allclose(v_d, (JOINT.q_min + JOINT.q_max) / 2 + np.stack([np.zeros(7), 0.05 * (JOINT.q_max - JOINT.q_min)]))
+    np.testing.assert_allclose(v_d, Q_DEFAULT + np.stack([np.zeros(7), 0.1 * (JOINT.q_max - Q_DEFAULT)]))
     dt = 0.001
     q_d, dq_d, _ = targets.ticks(command, 16, dt)
     np.testing.assert_array_equal(q_d, np.repeat(v_d[:, None], 16, axis=1))
@@ -560,7 +586,7 @@ def test_cp_commands_the_pose_error_times_the_gain():
         rotation_d = rodrigues(rotvecs[i]) @ fb.ee.rotation[i]  # a small world-frame turn
         targets.append(np.r_[fb.ee.position[i] + offsets[i], rotation_d[:, 0], rotation_d[:, 1]])
     low, high = expected_limits("cp")
-    a = 2 * (np.array(targets) - low) / (high - low) - 1  # s^-1
+    a = sp.base.unscale(np.array(targets))
     command, v_d = sp(a, fb)
     np.testing.assert_allclose(v_d, targets, atol=1e-12)
     twist = _twist_of(fb, command.value)
@@ -574,7 +600,7 @@ def test_cp_clips_the_commanded_twist_to_the_velocity_limits():
     sp.reset(fb)
     low, high = expected_limits("cp")
     target = np.r_[fb.ee.position[0] + [0.3, 0.0, 0.0], fb.ee.rotation[0][:, 0], fb.ee.rotation[0][:, 1]]
-    command, _ = sp((2 * (target - low) / (high - low) - 1)[None], fb)
+    command, _ = sp(sp.base.unscale(target[None]), fb)
     realised = _twist_of(fb, command.value)[0]
     # K_p * 0.3 m = 1.5 m/s > 0.5 * 1.7 m/s: clipped to 0.85 m/s along x (if the joints allow it, less otherwise).
     assert 0 < realised[0] <= 0.85 + 1e-9
@@ -588,8 +614,7 @@ def test_the_hold_action_commands_no_motion_at_q_def(name):
     fb = feedback(Q_DEFAULT)
     sp.reset(fb)
     if name in ("jp", "cp"):
-        low, high = sp.limits()
-        a = 2 * (sp.feedback(fb) - low) / (high - low) - 1
+        a = sp.base.unscale(sp.feedback(fb))
     else:
         a = np.zeros((1, sp.dim))
     command, _ = sp(a, fb)

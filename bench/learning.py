@@ -1,0 +1,98 @@
+"""Does every action space learn? Train (task, space, seed) at the config's budget, evaluate in
+simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
+
+    {"task", "action_space", "seed", "sr_sim", "frames_to_80", "seconds_to_80", "frames_to_95",
+     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "overrides", "commit"}
+
+sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
+paper's reset rule). The frames/seconds to 80% and 95% are read from train.csv: for reach the
+periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
+stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
+A long measurement is made in parts: each run appends its line as soon as it is done.
+
+    python bench/learning.py --task reach --spaces jv cp --seeds 0 1 2
+    python bench/learning.py --task push --spaces jv --seeds 0 -- train.precision=fp32
+    python bench/learning.py --task reach --spaces all --seeds 0 --root outputs/learning   # keep the runs
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline import metrics
+from pipeline.cli import run_stages
+from pipeline.compose import compose_config
+from pipeline.config import validate
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+from pipeline.rl.ppo import resolve_precision
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "bench" / "learning.jsonl"
+
+
+def commit() -> str:
+    """HEAD's short hash, with '+' when the tree has uncommitted changes to tracked code or config."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "pipeline", "conf"], cwd=ROOT,
+                           capture_output=True, text=True).stdout.strip()
+    return head + ("+" if dirty else "")
+
+
+def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | None, float | None]:
+    """Frames and seconds at the first iteration whose `column` is >= level."""
+    reached = log[log[column] >= level]
+    if reached.empty:
+        return None, None
+    row = reached.iloc[0]
+    return int(row["frames"]), round(float(row["seconds"]), 1)
+
+
+def measure(task: str, space: str, seed: int, root: Path, overrides: list[str]) -> dict:
+    cfg = compose_config([f"task={task}", f"action_space={space}", f"seed={seed}", "stages=[train,eval_sim]",
+                          "tracking=none", "train.progress=none", f"paths.root={root}"] + overrides)
+    run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
+    log = pd.read_csv(run_dir / "train.csv")
+    curve = "sr_grid" if task == "reach" else "success"
+    graded = log.dropna(subset=[curve])
+    to_80, to_95 = first_reaching(graded, curve, 0.8), first_reaching(graded, curve, 0.95)
+    return {
+        "task": task, "action_space": space, "seed": seed,
+        "sr_sim": round(metrics.success_rate(pd.read_parquet(run_dir / "eval_sim.parquet")), 4),
+        "frames_to_80": to_80[0], "seconds_to_80": to_80[1], "frames_to_95": to_95[0], "seconds_to_95": to_95[1],
+        "curve": curve, "frames": int(log["frames"].iloc[-1]), "seconds": round(float(log["seconds"].iloc[-1]), 1),
+        "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
+        "precision": resolve_precision(str(cfg.train.precision)), "overrides": overrides, "commit": commit(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", choices=["reach", "push"], default="reach")
+    parser.add_argument("--spaces", nargs="+", default=["jv"], help=f"'all' or any of {', '.join(ACTION_SPACE_NAMES)}")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--root", default=None, help="paths.root of the runs, kept (default: a temporary folder)")
+    parser.add_argument("--out", default=str(OUT), help="the JSON lines file to append to ('-': print only)")
+    parser.add_argument("overrides", nargs="*", help="config overrides after '--', e.g. train.frames=500000")
+    args = parser.parse_args()
+    spaces = list(ACTION_SPACE_NAMES) if args.spaces == ["all"] else args.spaces
+    bad = [s for s in spaces if s not in ACTION_SPACE_NAMES]
+    if bad:
+        parser.error(f"unknown action spaces {bad}; valid: all, {', '.join(ACTION_SPACE_NAMES)}")
+    validate(compose_config([f"task={args.task}"] + args.overrides))  # bad overrides fail before any training
+    with tempfile.TemporaryDirectory() as tmp:
+        for space in spaces:
+            for seed in args.seeds:
+                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides)
+                print(json.dumps(row), flush=True)
+                if args.out != "-":
+                    with open(args.out, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
