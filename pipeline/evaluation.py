@@ -5,7 +5,8 @@ and by the replay. Protocols:
 - reach: a fixed grid of goals spanning the goal box, `episodes` episodes cycling over it;
 - push: chained episodes, the object starting where it ended; the object is put back to a fresh
   random start only when it left the allowed area or the policy failed to move it in the episode
-  (the paper's reset rule).
+  (the paper's reset rule). A box that left the table (`object_lost`) ends its episode at that step
+  and counts as having left the area.
 """
 from __future__ import annotations
 
@@ -57,6 +58,7 @@ def _rows(record: dict, episode: np.ndarray, step: int) -> dict[str, np.ndarray]
     rows |= {f"viol_{name}": record["viol"][name] for name in CONSTRAINTS}
     rows["violation"] = np.any([record["viol"][name] for name in CONSTRAINTS], axis=0)
     rows["unstable"] = record["unstable"]
+    rows["object_lost"] = record["object_lost"]
     return rows
 
 
@@ -76,17 +78,22 @@ def _start_columns(start: EpisodeStart, active: np.ndarray) -> dict[str, np.ndar
 def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_ids: np.ndarray,
                  active: np.ndarray | None = None) -> pd.DataFrame:
     """One episode in each active world from `start` (rows for the active worlds); the table of
-    every policy step. Requires an env built with track_constraints=True."""
+    every policy step. An episode whose object left the table ends at that step (its world steps on,
+    unrecorded). Requires an env built with track_constraints=True."""
     active = np.ones(env.n_worlds, bool) if active is None else active
     obs = env.reset(active, start)
     start_columns = _start_columns(start, active)
     tables = []
+    recording = active.copy()
     for step in range(env.episode_steps):
         result = env.step(policy(obs))
         rows = _rows(result.record, np.full(env.n_worlds, -1), step) | start_columns
         rows["episode"][active] = episode_ids
-        tables.append(pd.DataFrame({k: v[active] for k, v in rows.items()}))
+        tables.append(pd.DataFrame({k: v[recording] for k, v in rows.items()}))
+        recording &= ~result.record["object_lost"]
         obs = result.obs
+        if not recording.any():
+            break
     return pd.concat(tables, ignore_index=True)
 
 
@@ -148,7 +155,7 @@ def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int, area_margin: 
         end = final[["obj_x", "obj_y", "obj_z"]].to_numpy()
         moved = np.linalg.norm(end[:, :2] - objects[:count, :2], axis=1) >= moved_threshold
         inside = np.all((end[:, :2] >= task.goal_low[:2] - area_margin) & (end[:, :2] <= task.goal_high[:2] + area_margin), axis=1)
-        keep = moved & inside
+        keep = moved & inside & ~final["object_lost"].to_numpy(bool)
         objects[:count] = np.where(keep[:, None], np.concatenate([end[:, :2], np.full((count, 1), task.object_half_size)], axis=1),
                                    task.sample_object(env.rng, count))
         next_id += count

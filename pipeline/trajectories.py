@@ -20,6 +20,9 @@ the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
                                          true when any controller tick of the step violated it
     violation                            any viol_*
     unstable                             the physics blew up in this step (the world was reset)
+    object_lost                          push: the box left the table in this step, which ends the episode
+                                         (off the top's extent, below it by more than the box's edge, or
+                                         launched above it: pipeline/envs/table.py)
 
 Units are SI throughout. `write_trajectories` writes atomically, so a crash never leaves half a file.
 """

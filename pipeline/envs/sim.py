@@ -70,6 +70,12 @@ class SimBackend:
             raise ValueError(f"unknown per-world field {field!r}; valid: {', '.join(PER_WORLD_FIELDS)}")
         return self.batch.expand(field)
 
+    def refresh_constants(self, worlds: np.ndarray | None = None) -> None:
+        """Recompute the constants MuJoCo derives from the model (mj_setConst) in the given worlds (all
+        by default), after their per-world mass or inertia changed: the mass matrix of a simple body such
+        as the box comes from them (dof_M0), the gravity and contact forces from body_mass itself."""
+        self.batch.set_const(None if worlds is None else np.asarray(worlds))
+
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions and velocities as the controller and the policy see them."""
         return self.qpos[:, :N_JOINTS].copy(), self.qvel[:, :N_JOINTS].copy()
@@ -115,9 +121,11 @@ class SimBackend:
         self.state[:] = state["state"]
         self.targets.q_d[:] = state["q_d"]
         self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]
-        for field in PER_WORLD_FIELDS:
-            if field in state:
-                self.per_world(field)[:] = state[field]
+        restored = [field for field in PER_WORLD_FIELDS if field in state]
+        for field in restored:
+            self.per_world(field)[:] = state[field]
+        if restored:
+            self.refresh_constants()
 
     def close(self) -> None:
         # The views of the state rows keep the batch (and its threads) alive: drop them all.

@@ -37,8 +37,8 @@ class PandaTorchEnv(EnvBase):
             "observation": torch.from_numpy(obs.astype(np.float32)),
             "success": torch.from_numpy(success).view(n, 1),
             "done": done_t,
-            # Episodes end only by the time limit (or an unstable world): truncation, never termination,
-            # so the value of the last state is bootstrapped.
+            # The time limit and an unstable world truncate an episode (the last state's value is
+            # bootstrapped); _step marks a lost object as termination.
             "terminated": torch.zeros_like(done_t),
             "truncated": done_t.clone(),
         }
@@ -56,7 +56,13 @@ class PandaTorchEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         result = self.vec_env.step(tensordict.get("action").detach().cpu().numpy())
-        return self._output(result.obs, result.success, result.done, result.reward)
+        return self._terminate(self._output(result.obs, result.success, result.done, result.reward), result.object_lost)
+
+    def _terminate(self, out: TensorDict, lost: np.ndarray) -> TensorDict:
+        """Worlds whose object left the table end in a terminal state: terminated, not truncated."""
+        terminated = torch.from_numpy(lost).view(-1, 1).to(self.device)
+        out["terminated"], out["truncated"] = terminated, out["done"] & ~terminated
+        return out
 
     def _set_seed(self, seed: int | None) -> None:
         self.vec_env.seed(0 if seed is None else seed)

@@ -12,6 +12,7 @@ import numpy as np
 
 from pipeline import metrics
 from pipeline.control.action_spaces import ActionSpace, Feedback
+from pipeline.envs.table import Table
 from pipeline.envs.tasks import EpisodeStart, Task, WorldState
 from pipeline.robot.kinematics import PandaKinematics
 from pipeline.robot.limits import N_JOINTS
@@ -27,10 +28,11 @@ OBSERVATION_BOUND = 1e6
 class StepResult:
     obs: np.ndarray  # (N, obs_dim), finite
     reward: np.ndarray  # (N,)
-    done: np.ndarray  # (N,) the episode ended (time limit or instability)
+    done: np.ndarray  # (N,) the episode ended (time limit, instability or the object lost)
     success: np.ndarray  # (N,) task distance below the success threshold now
     unstable: np.ndarray  # (N,) the physics blew up during this step; the world was reset
     record: dict = field(default_factory=dict)  # per-step trajectory fields (see `PandaVecEnv.step`)
+    object_lost: np.ndarray | None = None  # (N,) the box left the table in this step: a terminal state
 
 
 class ObjectRandomization:
@@ -47,6 +49,9 @@ class ObjectRandomization:
         backend.per_world("geom_friction")[worlds, self.geom, 0] = friction
         backend.per_world("body_mass")[worlds, self.body] = mass
         backend.per_world("body_inertia")[worlds, self.body] = model.body_inertia[self.body] * (mass / model.body_mass[self.body])[:, None]
+        # Mass and inertia feed constants MuJoCo derives at compile time (the box's mass matrix, dof_M0):
+        # without recomputing them the box's dynamics mix the new and the nominal mass (docs/physics.md).
+        backend.refresh_constants(worlds)
 
 
 class PandaVecEnv:
@@ -66,6 +71,10 @@ class PandaVecEnv:
         self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
+        # Push: episodes ended because the box left the table (a terminal state), since construction.
+        self.table = Table.from_model(backend.model) if task.has_object else None
+        self.object_lost_total = 0
+        self._object_off = np.zeros(n, bool)  # the box is off the table in this episode already
 
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
@@ -107,6 +116,7 @@ class PandaVecEnv:
         self.steps[mask] = 0
         self.previous_action[mask] = 0.0
         self._fresh |= mask
+        self._object_off[mask] = False
         # A partial reset (a few worlds ending off the beat) measures only those worlds.
         partial = len(worlds) < self.n_worlds and self.fb is not None
         self.fb = self.fb.with_rows(worlds, self._feedback(worlds)) if partial else self._feedback()
@@ -141,6 +151,14 @@ class PandaVecEnv:
         # A world that blew up ends its episode with the last finite observation and no reward, and is
         # reset at once so that no NaN ever reaches the policy or the learner.
         unstable |= ~np.all(np.abs(obs) < OBSERVATION_BOUND, axis=1) | ~np.isfinite(reward)  # NaN fails too
+        # A box off the table ends its episode in a terminal state (no success, no bootstrap), flagged in
+        # the step it leaves; its world stays as it is until the caller resets it, as at a time limit.
+        off = np.zeros(self.n_worlds, bool) if self.table is None else self.table.object_lost(world.obj) & ~unstable
+        lost, self._object_off = off & ~self._object_off, self._object_off | off
+        if lost.any():
+            self.object_lost_total += int(lost.sum())
+            success[lost] = False
+            done |= lost
         if unstable.any():
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
@@ -149,9 +167,10 @@ class PandaVecEnv:
             self.reset(unstable)  # new episodes in those worlds; this step still returns the kept obs
             next_fb = self.fb
         record["unstable"] = unstable
+        record["object_lost"] = lost
         self.fb = next_fb
         self.obs = obs
-        return StepResult(obs, reward, done, success, unstable, record)
+        return StepResult(obs, reward, done, success, unstable, record, object_lost=lost)
 
     # Checkpointing -------------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -160,8 +179,9 @@ class PandaVecEnv:
             "backend": self.backend.state_dict(),
             "integrator": None if self.action_space.integrator.previous is None else self.action_space.integrator.previous.copy(),
             "goal": self.goal.copy(), "steps": self.steps.copy(), "previous_action": self.previous_action.copy(),
-            "obs": self.obs.copy(), "fresh": self._fresh.copy(), "history": self._history,
+            "obs": self.obs.copy(), "fresh": self._fresh.copy(), "history": self._history, "object_off": self._object_off.copy(),
             "rng": self.rng.bit_generator.state, "unstable_total": self.unstable_total,
+            "object_lost_total": self.object_lost_total,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -171,8 +191,10 @@ class PandaVecEnv:
         self.goal, self.steps = state["goal"].copy(), state["steps"].copy()
         self.previous_action, self.obs = state["previous_action"].copy(), state["obs"].copy()
         self._fresh, self._history = state["fresh"].copy(), state["history"]
+        self._object_off = np.asarray(state.get("object_off", np.zeros(self.n_worlds, bool))).copy()
         self.rng.bit_generator.state = state["rng"]
         self.unstable_total = int(state.get("unstable_total", 0))
+        self.object_lost_total = int(state.get("object_lost_total", 0))
         self.fb = self._feedback()
         self._restored = True
 

@@ -37,6 +37,8 @@ def load_scene(scene: str, timestep: float, dynamics: JointDynamics = JointDynam
     # The joint saturates the total torque (controller + gravity compensation), as Franka's does.
     model.jnt_actfrclimited[:N_JOINTS] = 1
     model.jnt_actfrcrange[:N_JOINTS] = np.stack([-JOINT.tau_max, JOINT.tau_max], axis=1)
+    # Armature feeds constants MuJoCo derives when it compiles (dof_M0, invweights): recompute them.
+    mujoco.mj_setConst(model, mujoco.MjData(model))
     return model
 
 
