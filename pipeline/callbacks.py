@@ -1,6 +1,8 @@
-"""Hydra callbacks: a multirun opens one MLflow parent run and its jobs nest under it."""
+"""Hydra callbacks: a multirun opens one MLflow parent run and its jobs nest under it; each job's
+outcome is noted in the sweep folder for the summary the CLI prints at the end."""
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -11,6 +13,8 @@ from omegaconf import DictConfig
 from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
 FAILURES = "failed_jobs.txt"
+#: One JSON line per job (and per run the finishing phase completes): job, run_dir, error.
+OUTCOMES = "outcomes.jsonl"
 #: The sweep folder of the multirun this process launched (set when it starts).
 SWEEP: dict[str, Path] = {}
 
@@ -26,6 +30,23 @@ def record_failure(description: str, sweep_dir: Path | None = None) -> None:
         f.write(description.replace("\n", " ") + "\n")
 
 
+def record_outcome(job: str, run_dir, error: str | None, sweep_dir: Path | None = None) -> None:
+    """A multirun job (or the finishing phase of one run) ended: how, for the summary."""
+    if sweep_dir is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        sweep_dir = Path(HydraConfig.get().sweep.dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    line = json.dumps({"job": job, "run_dir": str(run_dir) if run_dir else None, "error": error and error[:1500]})
+    with open(sweep_dir / OUTCOMES, "a") as f:  # one short append per job: atomic with O_APPEND
+        f.write(line + "\n")
+
+
+def outcomes(sweep_dir: Path) -> list[dict]:
+    path = Path(sweep_dir) / OUTCOMES
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+
+
 def failed_jobs() -> list[str]:
     """What failed in the multirun this process launched (the CLI exits non-zero if anything did)."""
     path = SWEEP.get("dir", Path("/nonexistent")) / FAILURES
@@ -35,7 +56,9 @@ def failed_jobs() -> list[str]:
 class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         SWEEP["dir"] = Path(config.hydra.sweep.dir)
-        (SWEEP["dir"] / FAILURES).unlink(missing_ok=True)  # a rerun of a sweep starts with a clean slate
+        SWEEP["tracking"] = config.tracking
+        for name in (FAILURES, OUTCOMES):  # a rerun of a sweep starts with a clean slate
+            (SWEEP["dir"] / name).unlink(missing_ok=True)
         if not config.tracking.enabled:
             return
         from mlflow.tracking import MlflowClient
@@ -73,17 +96,21 @@ def record_job(run_dir) -> None:
 
 
 def _finish_run(run_dir: str, stages: list[str], parent: str | None) -> str | None:
+    """The finishing stages of one run; what went wrong, or None."""
     from omegaconf import OmegaConf
 
     from pipeline.cli import run_stages
+    from pipeline.errors import UserError, one_line
 
     if parent:
         os.environ[PARENT_ENV] = parent
     try:
         run_stages(OmegaConf.load(Path(run_dir) / "config.yaml"), stages)
         return None
-    except Exception as error:  # one failed run must not stop the others; it is reported
-        return f"{run_dir}: {error!r}"
+    except UserError as error:  # one failed run must not stop the others; it is reported
+        return f"{error.label}: {one_line(str(error))}"
+    except Exception as error:
+        return one_line(repr(error))
 
 
 class StudyCallback(Callback):
@@ -100,6 +127,7 @@ class StudyCallback(Callback):
         except Exception as error:  # Hydra would only warn: make the multirun fail visibly instead
             log.exception("the study's finishing phase failed")
             record_failure(f"finishing phase: {error!r}", sweep_dir)
+            record_outcome("finishing phase", None, f"finishing phase: {error!r}", sweep_dir)
 
     @staticmethod
     def _finish(config: DictConfig, sweep_dir: Path, log) -> None:
@@ -112,9 +140,11 @@ class StudyCallback(Callback):
             log.info("finishing %d runs: %s", len(run_dirs), ", ".join(sweep.finish_stages))
             errors = Parallel(n_jobs=config.hydra.launcher.get("n_jobs", 1))(
                 delayed(_finish_run)(d, list(sweep.finish_stages), os.environ.get(PARENT_ENV)) for d in run_dirs)
-            for error in filter(None, errors):
-                log.error("finishing failed: %s", error)
-                record_failure(f"finishing {error}", sweep_dir)
+            for run_dir, error in zip(run_dirs, errors):
+                record_outcome(f"finishing {', '.join(sweep.finish_stages)}", run_dir, error and f"finishing: {error}", sweep_dir)
+                if error:
+                    log.error("finishing %s failed: %s", run_dir, error)
+                    record_failure(f"finishing {run_dir}: {error}", sweep_dir)
         if sweep.report:
             from pipeline.stages.report import run_report
 

@@ -12,6 +12,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from pipeline.errors import UserError, one_line
+
+#: What every checkpoint of stages/train.py holds (a policy and what identifies its setup).
+KEYS = ("actor", "critic", "fingerprint", "iteration")
+
 
 def to_torch(value: Any) -> Any:
     if isinstance(value, np.ndarray):
@@ -41,4 +46,18 @@ def save(path: Path, payload: dict) -> None:
 
 
 def load(path: Path) -> dict:
-    return to_numpy(torch.load(Path(path), map_location="cpu", weights_only=True))
+    """The checkpoint at `path`; UserError if it is missing, cut short or not one of this pipeline's."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"no checkpoint at {path}: run the train stage first (python -m pipeline stages=[train] with the same overrides)")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises RuntimeError, UnpicklingError, EOFError, ... by what is wrong
+        reason = one_line(str(error)).split(". ")[0][:160]
+        raise UserError(f"checkpoint {path} cannot be read ({reason}): it was cut short or is not a checkpoint; "
+                        f"delete it and rerun the train stage") from error
+    missing = [key for key in KEYS if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise UserError(f"checkpoint {path} is not one of this pipeline's (it lacks {', '.join(missing)}); "
+                        f"delete it and rerun the train stage")
+    return to_numpy(state)

@@ -13,6 +13,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTEGRATORS
+from pipeline.errors import UserError, one_line, schema_type, unknown_key_message
 
 TASK_NAMES = ("reach", "push")
 STAGES = ("train", "eval_sim", "eval_real", "replay", "metrics")
@@ -20,8 +21,8 @@ REAL_BACKENDS = ("twin", "log")
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
-class ConfigError(ValueError):
-    pass
+class ConfigError(UserError):
+    label = "config error"
 
 
 def _require(condition: bool, message: str) -> None:
@@ -262,6 +263,17 @@ def validate(cfg: DictConfig) -> Config:
         merged = OmegaConf.merge(OmegaConf.structured(Config), cfg)
         typed: Config = OmegaConf.to_object(merged)
     except OmegaConfBaseException as error:
-        raise ConfigError(f"invalid config: {error}") from error
+        raise ConfigError(f"invalid config: {_describe(error)}") from error
     _check(typed)
     return typed
+
+
+def _describe(error: OmegaConfBaseException) -> str:
+    """OmegaConf's error as one line naming the key, the bad value and the type the schema wants."""
+    key = str(error.full_key or "")
+    if "not in" in str(error.msg) and key:  # an unknown key
+        return unknown_key_message(key)
+    wanted, base = schema_type(key), key.split("[")[0]
+    value = f"={error.value!r}" if getattr(error, "value", None) is not None else ""
+    need = "" if not wanted else f" must be {wanted}" if base == key else f" is not valid in {base}, which must be {wanted}"
+    return f"{key}{value}{need} ({one_line(str(error.msg).splitlines()[0])})"

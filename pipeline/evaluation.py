@@ -106,13 +106,19 @@ def load_policy(cfg, run_dir) -> Policy:
     from pipeline.envs.factory import make_action_space, make_task
 
     torch.set_num_threads(1)  # batches of a few dozen observations: one thread is fastest, and never stalls
+    from pipeline.errors import UserError
+
     path = Path(run_dir) / "checkpoint.pt"
-    if not path.exists():
-        raise FileNotFoundError(f"no checkpoint at {path}: run the train stage first")
+    state = checkpoint.load(path)  # UserError when missing or unreadable
     dim = make_action_space(cfg).dim
     actor, _, _ = make_agent(make_task(cfg).obs_dim, dim, network_sizes(cfg), cfg.task.ppo.init_log_std,
                              Bounded(-1.0, 1.0, (dim,)))
-    actor.load_state_dict(checkpoint.load(path)["actor"])
+    try:
+        actor.load_state_dict(state["actor"])
+    except RuntimeError as error:  # other layer sizes: another task, action space or task.network
+        raise UserError(f"checkpoint {path} holds a policy of another setup than task={cfg.task.name} "
+                        f"action_space={cfg.action_space.name} task.network={list(cfg.task.network)} "
+                        f"(its layers do not fit); evaluate it with the overrides it was trained with") from error
     return deterministic_policy(actor.module[0].module)
 
 

@@ -31,8 +31,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
+from pipeline.errors import UserError, one_line
 from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
 
 
@@ -46,16 +48,26 @@ def required_columns(task: str) -> list[str]:
     return columns
 
 
-def validate_trajectories(table: pd.DataFrame, task: str, action_dim: int | None = None, source: str = "table") -> pd.DataFrame:
+def validate_trajectories(table: pd.DataFrame, task: str, action_dim: int | None = None, source: str = "table",
+                          finite: bool = False) -> pd.DataFrame:
+    """`table` as it is if it has the schema's columns (and, with `finite`, no NaN or inf in them or
+    in the actions); UserError naming what is wrong otherwise."""
     missing = [c for c in required_columns(task) if c not in table.columns]
     if missing:
-        raise ValueError(f"{source} lacks trajectory columns {missing} (schema: pipeline/trajectories.py, docs/trajectories.md)")
-    if action_dim is not None:
-        actions = [c for c in table.columns if c.startswith("a_")]
-        if len(actions) != action_dim:
-            raise ValueError(f"{source} has {len(actions)} action columns, the action space has {action_dim}")
+        raise UserError(f"{source} lacks trajectory columns {missing} (schema: pipeline/trajectories.py, docs/trajectories.md)")
+    actions = [c for c in table.columns if c.startswith("a_")]
+    if action_dim is not None and len(actions) != action_dim:
+        raise UserError(f"{source} has {len(actions)} action columns, the action space has {action_dim}: "
+                        f"was it recorded with another action_space?")
     if table.duplicated(["episode", "step"]).any():
-        raise ValueError(f"{source} has duplicate (episode, step) rows")
+        raise UserError(f"{source} has duplicate (episode, step) rows")
+    if finite:
+        numbers = table[list(dict.fromkeys(required_columns(task) + actions))].select_dtypes("number")
+        bad = [c for c in numbers.columns if not np.isfinite(numbers[c].to_numpy(dtype=float)).all()]
+        if bad:
+            rows = int((~np.isfinite(numbers[bad].to_numpy(dtype=float))).any(axis=1).sum())
+            raise UserError(f"{source} holds NaN or inf in columns {bad} ({rows} rows): every step needs finite values; "
+                            f"drop or repair those rows")
     return table
 
 
@@ -66,8 +78,14 @@ def write_trajectories(table: pd.DataFrame, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def read_trajectories(path, task: str, action_dim: int | None = None) -> pd.DataFrame:
+def read_trajectories(path, task: str, action_dim: int | None = None, finite: bool = False) -> pd.DataFrame:
+    """The trajectory table of a Parquet file, validated; UserError if it is missing or not one."""
     path = Path(str(path))
-    if not path.exists():
-        raise FileNotFoundError(f"trajectory file {path} does not exist")
-    return validate_trajectories(pd.read_parquet(path), task, action_dim, source=str(path))
+    if not path.is_file():
+        raise UserError(f"trajectory file {path} " + ("is a folder, not a Parquet file" if path.is_dir() else "does not exist"))
+    try:
+        table = pd.read_parquet(path)
+    except Exception as error:  # pyarrow's ArrowInvalid and OSError, by what the file holds
+        raise UserError(f"trajectory file {path} is not a Parquet file ({one_line(str(error))[:160]}); "
+                        f"write it with pandas.DataFrame.to_parquet in the schema of docs/trajectories.md") from error
+    return validate_trajectories(table, task, action_dim, source=str(path), finite=finite)

@@ -14,7 +14,8 @@ import pandas as pd
 
 from pipeline import metrics
 from pipeline.config import Config
-from pipeline.envs.factory import make_twin_env
+from pipeline.envs.factory import make_action_space, make_twin_env
+from pipeline.errors import UserError
 from pipeline.evaluation import evaluate, load_policy
 from pipeline.trajectories import read_trajectories, required_columns, write_trajectories
 from pipeline.video import maybe_record_video
@@ -31,7 +32,8 @@ def selection(cfg: Config, run_dir: Path) -> dict:
     for seed in cfg.real.select_seeds:
         log = run_dir.parent / f"seed{seed}" / "train.csv"
         if not log.exists():
-            raise FileNotFoundError(f"selecting the best {k} of seeds {list(cfg.real.select_seeds)} needs every seed trained; {log} is missing")
+            raise UserError(f"real.select_top_k={k} picks the best of seeds {list(cfg.real.select_seeds)} and needs every one "
+                            f"trained; {log} is missing: train it first (python -m pipeline -m seed=... stages=[train])")
         table = pd.read_csv(log).dropna(subset=["er_mean"])
         rewards[seed] = metrics.er_final(table) if len(table) else float("-inf")
     best = sorted(rewards, key=lambda s: (-rewards[s], s))[:k]
@@ -44,7 +46,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     if not chosen["selected"]:
         table = pd.DataFrame({column: pd.Series(dtype="float64") for column in required_columns(cfg.task.name)})
     elif cfg.real.backend == "log":
-        table = read_trajectories(cfg.real.log_path, task=cfg.task.name)
+        table = read_trajectories(cfg.real.log_path, task=cfg.task.name, action_dim=make_action_space(cfg).dim, finite=True)
     else:
         policy = load_policy(cfg, run_dir)
         env = make_twin_env(cfg, min(cfg.eval.n_envs, cfg.eval.episodes), seed=cfg.seed + 3)

@@ -2,9 +2,12 @@
 in a subprocess, the way a user runs it."""
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
+import traceback
 from pathlib import Path
 
 #: A few seconds per run (DESIGN's budgets are overridden, never edited).
@@ -23,6 +26,28 @@ def cli(args: list[str], cwd: Path, module: str = "pipeline", timeout: float = 3
     environment = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
     return subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=environment)
+
+
+def cli_in_process(args: list[str], stage: str | None = None) -> subprocess.CompletedProcess:
+    """The same entry point (`python -m pipeline` or, with `stage`, `python -m pipeline.stages.<stage>`)
+    called in this process, without an interpreter's start-up: for input refused before any work.
+    An exception that escapes shows as a traceback in stderr, as on the command line."""
+    from pipeline import callbacks, cli as entry
+
+    out, err, argv = io.StringIO(), io.StringIO(), sys.argv
+    entry.FINISHED.clear(), callbacks.SWEEP.clear()
+    sys.argv, code = [f"python -m pipeline{'.stages.' + stage if stage else ''}", *args], 0
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            entry.stage_main(stage) if stage else entry.main()
+    except SystemExit as exit_:
+        code = exit_.code if isinstance(exit_.code, int) else 1
+    except Exception:
+        err.write(traceback.format_exc())
+        code = 1
+    finally:
+        sys.argv = argv
+    return subprocess.CompletedProcess(sys.argv, code, out.getvalue(), err.getvalue())
 
 
 def popen(args: list[str], cwd: Path, log: Path, module: str = "pipeline") -> subprocess.Popen:

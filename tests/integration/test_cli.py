@@ -25,6 +25,12 @@ def test_plus_form_runs_every_stage(tmp_path):
     run_dir = _run_dir(root)
     assert present(run_dir) == set(RUN_FILES), output(result)
     assert OmegaConf.load(run_dir / "config.yaml").action_space.name == SPACE
+    # It ends with its summary: our numbers beside the paper's, the run folder, how to see it in MLflow.
+    summary = result.stdout[result.stdout.index(f"reach/{SPACE}/seed0: ours beside the paper's"):]
+    for line in ("SR (sim) [%]", "SR (real) [%]", "ACC (real) [cm]", "ECV (sim) [%]", "NTE (sim)", "NTE (real)", "OTE [rad]"):
+        assert line in summary, summary
+    assert "97 ± 5" in summary  # the paper's real SR of OIΔJV on reach
+    assert f"Run folder: {run_dir}" in summary and "MLflow: off (tracking=none)" in summary, summary
     assert sorted(p.name for p in (root / "runs" / "reach").iterdir()) == [SPACE]  # nothing written for the default jv
 
 
@@ -76,9 +82,10 @@ def test_bad_input_fails_before_any_work(tmp_path, case, module):
     override, words = BAD_INPUT[case]
     root = tmp_path / "out"
     result = cli([override, f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path, module=module, timeout=120)
-    assert result.returncode != 0, output(result)
+    assert result.returncode == 2, output(result)
     text = result.stdout + result.stderr
     missing = [w for w in words if w not in text]
     assert not missing, f"the message lacks {missing}: {output(result)}"
     assert "Traceback" not in text, output(result)  # a plain message, not a crash
+    assert len(result.stderr.strip().splitlines()) == 1, output(result)  # one line (tests/integration/test_user_errors.py: every kind)
     assert not root.exists(), f"files were written before the input was checked: {sorted(map(str, root.rglob('*')))}"

@@ -124,3 +124,8 @@ def test_failed_job_is_marked_failed_and_others_finish(sweep, tmp_path):
     original = json.loads((src / "out" / "runs" / "reach" / "jv" / "seed0" / "metrics.json").read_text())
     assert finished["ote_rad"] == pytest.approx(original["ote_rad"], rel=1e-9)
     assert not (tmp_path / "out" / "runs" / "reach" / "cv" / "seed0" / "metrics.json").exists()
+    # The summary at the end: both runs, the failed one with why, and the command that shows them.
+    summary = result.stdout[result.stdout.index("2 runs, 1 failed"):]
+    assert "reach/jv/seed0  ok" in summary and "reach/cv/seed0  FAILED" in summary, summary
+    assert f"reach/cv/seed0: error: real.log_path={logs}/cv.parquet: trajectory file {logs}/cv.parquet does not exist" in summary
+    assert f"mlflow ui --backend-store-uri {uri}" in summary, summary
