@@ -198,7 +198,8 @@ def _entry(names: list[str] | None):
         if multirun:
             record_outcome(_job_name(), run_dir, None)
         else:
-            FINISHED.update(run_dir=run_dir, cfg=validate(dcfg))
+            cfg = validate(dcfg)
+            FINISHED.update(run_dir=run_dir, cfg=cfg, stages=list(names or cfg.stages))
 
     main()
     _print_summary()
@@ -213,7 +214,7 @@ def _print_summary() -> None:
 
     if FINISHED:
         cfg: Config = FINISHED["cfg"]  # type: ignore[assignment]
-        print(summary.for_run(Path(FINISHED["run_dir"]), cfg.tracking), flush=True)
+        print(summary.for_run(Path(FINISHED["run_dir"]), cfg.tracking, FINISHED["stages"]), flush=True)
     elif "dir" in SWEEP:
         print(summary.for_sweep(SWEEP["dir"], SWEEP.get("tracking")), flush=True)
 

@@ -135,9 +135,12 @@ def load(run_dir: Path, name: str | None = None, error: str | None = None) -> Re
     return Result(name or str(run_dir), task, space, metrics, error)
 
 
-def for_run(run_dir: Path, tracking) -> str:
-    """The summary of one finished run."""
-    lines = run_table(load(run_dir), load_paper_table())
+def for_run(run_dir: Path, tracking, stages: list[str]) -> str:
+    """The summary of one finished run of `stages`."""
+    result = load(run_dir)
+    lines = run_table(result, load_paper_table())
+    if result.metrics is not None and "metrics" not in stages:
+        lines.append(f"  (metrics.json is from an earlier run of the metrics stage; this one ran {', '.join(stages)})")
     lines += [f"Run folder: {run_dir}", mlflow_hint(tracking.enabled, tracking.uri, tracking.experiment, mlflow_executable())]
     return "\n".join(["", *lines])
 

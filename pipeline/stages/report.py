@@ -31,12 +31,29 @@ def main() -> None:
     from pipeline.compose import CONF_DIR, normalize_overrides
 
     sys.argv = [sys.argv[0], *normalize_overrides(sys.argv[1:])]
+    _precheck(sys.argv[1:])
 
     @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg: DictConfig) -> None:
         run_report(cfg.paths.root, cfg.report.out_dir, cfg.report.robustness_glob)
 
     _main()
+
+
+def _precheck(overrides: list[str]) -> None:
+    """Bad input in one line and exit 2 (as pipeline.cli): the overrides compose and the report's
+    folder can be written."""
+    if any(o.startswith("-") for o in overrides):
+        return
+    from pipeline.cli import _compose, _fail
+    from pipeline.errors import UserError
+    from pipeline.preflight import writable_folder
+
+    try:
+        cfg = _compose(overrides)
+        writable_folder(Path(cfg.report.out_dir), f"report.out_dir={cfg.report.out_dir}")
+    except UserError as error:
+        _fail(error)
 
 
 if __name__ == "__main__":

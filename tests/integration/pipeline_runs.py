@@ -33,13 +33,15 @@ def cli_in_process(args: list[str], stage: str | None = None) -> subprocess.Comp
     called in this process, without an interpreter's start-up: for input refused before any work.
     An exception that escapes shows as a traceback in stderr, as on the command line."""
     from pipeline import callbacks, cli as entry
+    from pipeline.stages import report
 
     out, err, argv = io.StringIO(), io.StringIO(), sys.argv
     entry.FINISHED.clear(), callbacks.SWEEP.clear()
     sys.argv, code = [f"python -m pipeline{'.stages.' + stage if stage else ''}", *args], 0
+    main = report.main if stage == "report" else (lambda: entry.stage_main(stage)) if stage else entry.main
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            entry.stage_main(stage) if stage else entry.main()
+            main()
     except SystemExit as exit_:
         code = exit_.code if isinstance(exit_.code, int) else 1
     except Exception:

@@ -217,11 +217,17 @@ def test_bad_input_ends_in_one_line(case, tmp_path, trained, monkeypatch):
     assert _files(tmp_path) == before, "a refused run wrote or changed files"
 
 
-def test_a_stage_alone_is_refused_the_same_way(tmp_path, monkeypatch):
+@pytest.mark.parametrize("stage,overrides,words", [
+    ("replay", [], ["stage replay", "eval_real.parquet"]),
+    ("eval_sim", ["action_space=warp"], ["action_space=warp", "oi_delta_jv"]),
+    ("report", ["report.out_dir=/proc/forbidden"], ["report.out_dir=/proc/forbidden", "cannot be created"]),
+    ("report", ["task=stack"], ["task=stack", "reach"]),
+])
+def test_a_stage_alone_is_refused_the_same_way(stage, overrides, words, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    result = cli_in_process(_arguments([], tmp_path), stage="replay")
+    result = cli_in_process(_arguments(overrides, tmp_path), stage=stage)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, output(result)
-    assert "eval_real.parquet" in result.stderr and not (tmp_path / "out").exists(), output(result)
+    assert all(w in result.stderr for w in words) and not (tmp_path / "out").exists(), output(result)
 
 
 @pytest.mark.parametrize("case", ["action-space-unknown", "checkpoint-truncated", "log-not-parquet", "tracking-server"])
