@@ -15,7 +15,7 @@ seed: 0
 stages: [train, eval_sim, eval_real, replay, metrics]
 
 train:
-  frames: 1_500_000       # the training budget, environment steps summed over worlds
+  frames: ${task.frames}  # the training budget, environment steps summed over worlds (per task: conf/task/*.yaml)
   checkpoint_every: 10    # PPO iterations between checkpoints (a killed run resumes from the last)
   eval_every: 10          # PPO iterations between evaluations on the reach goal grid (train.csv: sr_grid)
   torch_threads: 2

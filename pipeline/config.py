@@ -115,6 +115,7 @@ class TaskConfig:
     object_half_size: float = 0.0
     min_goal_distance: float = 0.0
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
+    frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
     torque_extra_layers: list[int] = MISSING  # appended for jt, as the paper does
     rewards: RewardConfig = field(default_factory=RewardConfig)

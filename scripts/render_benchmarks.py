@@ -7,6 +7,8 @@
     python bench/train_reach.py    | tee docs/bench/train_reach.jsonl
     python bench/eval.py           | tee docs/bench/eval.jsonl
     python bench/sweep.py          | tee docs/bench/sweep.jsonl
+    python bench/learning.py ...   # appends to docs/bench/learning.jsonl itself
+    python bench/ppo_update.py     | tee docs/bench/ppo_update.jsonl
     python scripts/render_benchmarks.py
 """
 from __future__ import annotations
@@ -25,6 +27,8 @@ COMMANDS = {
     "train_reach": "python bench/train_reach.py --spaces jv; python bench/train_reach.py --spaces oi_delta_jv mi_delta_jv jp cv --seeds 0",
     "eval": "python bench/eval.py",
     "sweep": "python bench/sweep.py",
+    "learning": "python bench/learning.py --task reach --spaces all --seeds 0 1 2; python bench/learning.py --task push --spaces all --seeds 0",
+    "ppo_update": "python bench/ppo_update.py",
 }
 
 
@@ -76,6 +80,47 @@ def repeats_table(df: pd.DataFrame) -> str:
             " in one run:\n\n" + spread.reset_index().to_markdown(index=False))
 
 
+def learning_table(df: pd.DataFrame) -> str:
+    """Per (task, space): the default-config runs of the newest commit that measured that pair, with
+    the paper's simulated success beside; rows made with overrides are listed after, as experiments."""
+    from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+    from pipeline.report.tables import load_paper_table
+
+    paper = load_paper_table().set_index(["task", "action_space"])
+    df = df.assign(defaults=df["overrides"].map(lambda o: not o))
+    rows = []
+    for (task, space), runs in df[df["defaults"]].groupby(["task", "action_space"], sort=False):
+        newest = runs[runs["commit"] == runs["commit"].iloc[-1]]
+        ref = paper.loc[(task, space)] if (task, space) in paper.index else None
+        rows.append({
+            "task": task, "action_space": space, "seeds": " ".join(str(s) for s in newest["seed"]),
+            "SR sim [%] (median, min)": f"{100 * newest['sr_sim'].median():.0f} ({100 * newest['sr_sim'].min():.0f})",
+            "paper SR sim [%]": f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "",
+            "frames to 95% (median)": _median_or_dash(newest["frames_to_95"]),
+            "train s (median)": f"{newest['seconds'].median():.0f}", "frames/s": f"{newest['frames_per_s'].median():.0f}",
+            "precision": ",".join(sorted(set(newest["precision"]))), "commit": newest["commit"].iloc[-1],
+        })
+    order = {name: i for i, name in enumerate(ACTION_SPACE_NAMES)}
+    table = pd.DataFrame(rows)
+    if not table.empty:
+        table = table.sort_values(["task", "action_space"], key=lambda c: c.map(order) if c.name == "action_space" else c)
+    parts = [table.to_markdown(index=False) if not table.empty else "No default-config runs yet."]
+    experiments = df[~df["defaults"]]
+    if not experiments.empty:
+        shown = experiments.assign(overrides=experiments["overrides"].map(" ".join))[
+            ["task", "action_space", "seed", "overrides", "sr_sim", "frames_to_95", "seconds", "precision", "commit"]]
+        parts += ["", "Experiments (runs with overrides, in the order they were made):", "", shown.to_markdown(index=False)]
+    return "\n".join(parts)
+
+
+def _median_or_dash(values: pd.Series) -> str:
+    """The median where every run reached the level, else how many did."""
+    reached = values.dropna()
+    if len(reached) < len(values):
+        return f"{len(reached)}/{len(values)} reached"
+    return f"{reached.median():.0f}"
+
+
 def main() -> None:
     machine = "2 cores, 24 GiB, no GPU (the project's development machine)"
     parts = ["# Benchmarks", "", f"Measured on {machine}. Regenerate: run the commands below, then "
@@ -86,7 +131,7 @@ def main() -> None:
         if df is None:
             parts += ["Not measured yet.", ""]
             continue
-        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table}.get(name, lambda d: d.to_markdown(index=False))
+        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table, "learning": learning_table}.get(name, lambda d: d.to_markdown(index=False))
         parts += [render(df), ""]
     (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
 

@@ -11,6 +11,7 @@ object_high: [0.6, 0.15]
 object_half_size: 0.03      # m, half the box's edge (the scene's box)
 min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
+frames: 1_500_000            # the default training budget (train.frames), environment steps summed over worlds
 network: [1024, 1024, 512, 256, 128]   # the paper's push MLP
 torque_extra_layers: [1024, 1024]
 rewards:

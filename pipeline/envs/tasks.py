@@ -49,6 +49,7 @@ class Task:
     name: str
     obs_dim: int
     has_object: bool = False
+    reward_names: tuple[str, ...]  # the keys of reward_terms(), in order
 
     def __init__(self, rewards_: RewardScales, success_epsilon: float, goal_low, goal_high, init_noise: float):
         self.scales = rewards_
@@ -69,20 +70,24 @@ class Task:
         """The distance that success and ACC are judged on, in metres."""
         raise NotImplementedError
 
-    def reward(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> np.ndarray:
+    def reward_terms(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> dict[str, np.ndarray]:
+        """Each term's signed contribution (penalties negative), (N,) each; the reward is their sum."""
         raise NotImplementedError
+
+    def reward(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> np.ndarray:
+        return sum(self.reward_terms(s, a, a_previous).values())
 
     def success(self, s: WorldState) -> np.ndarray:
         return self.task_distance(s) < self.success_epsilon
 
-    def _penalties(self, s: WorldState, a, a_previous) -> np.ndarray:
+    def _penalties(self, s: WorldState, a, a_previous) -> dict[str, np.ndarray]:
         k = self.scales
-        return (
-            rewards.velocity_penalty(s.dq, k.velocity)
-            + rewards.smoothness_penalty(a, a_previous, k.smoothness)
-            + rewards.neutral_penalty(s.q, Q_DEFAULT, k.neutral)
-            + rewards.limit_penalty(s.q, JOINT.q_min, JOINT.q_max, k.limit)
-        )
+        return {
+            "velocity": -rewards.velocity_penalty(s.dq, k.velocity),
+            "smoothness": -rewards.smoothness_penalty(a, a_previous, k.smoothness),
+            "neutral": -rewards.neutral_penalty(s.q, Q_DEFAULT, k.neutral),
+            "limit": -rewards.limit_penalty(s.q, JOINT.q_min, JOINT.q_max, k.limit),
+        }
 
 
 class Reach(Task):
@@ -100,11 +105,13 @@ class Reach(Task):
     def task_distance(self, s):
         return rewards.distance(s.ee, s.goal)
 
-    def reward(self, s, a, a_previous):
+    reward_names = ("distance", "exact", "velocity", "smoothness", "neutral", "limit")
+
+    def reward_terms(self, s, a, a_previous):
         k = self.scales
         d = self.task_distance(s)
-        gain = rewards.distance_reward(d, k.distance, k.length_scale) + rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact)
-        return gain - self._penalties(s, a, a_previous)
+        return {"distance": rewards.distance_reward(d, k.distance, k.length_scale),
+                "exact": rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact)} | self._penalties(s, a, a_previous)
 
 
 class Push(Task):
@@ -145,12 +152,13 @@ class Push(Task):
     def task_distance(self, s):
         return rewards.distance(s.obj, s.goal)
 
-    def reward(self, s, a, a_previous):
+    reward_names = ("distance", "exact", "push", "velocity", "smoothness", "neutral", "limit", "collision")
+
+    def reward_terms(self, s, a, a_previous):
         k = self.scales
         reach = rewards.distance(s.ee, s.obj)
-        gain = (
-            rewards.distance_reward(reach, k.distance, k.length_scale)
-            + rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact)
-            + rewards.distance_reward(self.task_distance(s), k.push, k.length_scale)
-        )
-        return gain - self._penalties(s, a, a_previous) - rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)
+        return {
+            "distance": rewards.distance_reward(reach, k.distance, k.length_scale),
+            "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact),
+            "push": rewards.distance_reward(self.task_distance(s), k.push, k.length_scale),
+        } | self._penalties(s, a, a_previous) | {"collision": -rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)}

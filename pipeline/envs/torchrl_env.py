@@ -23,6 +23,8 @@ class PandaTorchEnv(EnvBase):
         self.observation_spec = Composite(
             observation=Unbounded(shape=(n, obs_dim), dtype=torch.float32, device=device),
             success=Categorical(2, shape=(n, 1), dtype=torch.bool, device=device),
+            # Each reward term this step (task.reward_names' order): training logs their means.
+            reward_terms=Unbounded(shape=(n, len(vec_env.task.reward_names)), dtype=torch.float32, device=device),
             shape=(n,),
         )
         self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, act_dim), dtype=torch.float32, device=device)
@@ -30,12 +32,16 @@ class PandaTorchEnv(EnvBase):
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=device)
         self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), shape=(n,))
 
-    def _output(self, obs: np.ndarray, success: np.ndarray, done: np.ndarray, reward: np.ndarray | None = None) -> TensorDict:
+    def _output(self, obs: np.ndarray, success: np.ndarray, done: np.ndarray, reward: np.ndarray | None = None,
+                reward_terms: dict | None = None) -> TensorDict:
         n = self.vec_env.n_worlds
         done_t = torch.from_numpy(done).view(n, 1)
+        names = self.vec_env.task.reward_names
+        terms = np.stack([reward_terms[k] for k in names], axis=1) if reward_terms else np.zeros((n, len(names)))
         out = {
             "observation": torch.from_numpy(obs.astype(np.float32)),
             "success": torch.from_numpy(success).view(n, 1),
+            "reward_terms": torch.from_numpy(terms.astype(np.float32)),
             "done": done_t,
             # The time limit and an unstable world truncate an episode (the last state's value is
             # bootstrapped); _step marks a lost object as termination.
@@ -56,7 +62,7 @@ class PandaTorchEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         result = self.vec_env.step(tensordict.get("action").detach().cpu().numpy())
-        return self._terminate(self._output(result.obs, result.success, result.done, result.reward), result.object_lost)
+        return self._terminate(self._output(result.obs, result.success, result.done, result.reward, result.reward_terms), result.object_lost)
 
     def _terminate(self, out: TensorDict, lost: np.ndarray) -> TensorDict:
         """Worlds whose object left the table end in a terminal state: terminated, not truncated."""

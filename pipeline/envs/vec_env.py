@@ -32,6 +32,7 @@ class StepResult:
     success: np.ndarray  # (N,) task distance below the success threshold now
     unstable: np.ndarray  # (N,) the physics blew up during this step; the world was reset
     record: dict = field(default_factory=dict)  # per-step trajectory fields (see `PandaVecEnv.step`)
+    reward_terms: dict = field(default_factory=dict)  # (N,) per term of task.reward_names; they sum to reward
     object_lost: np.ndarray | None = None  # (N,) the box left the table in this step: a terminal state
 
 
@@ -131,7 +132,8 @@ class PandaVecEnv:
         ticks, unstable = self.backend.step(command)
         next_fb = self._feedback()
         world = self._world(next_fb)
-        reward = self.task.reward(world, action, self.previous_action)
+        reward_terms = self.task.reward_terms(world, action, self.previous_action)
+        reward = sum(reward_terms.values())
         success = self.task.success(world)
         obs = self.task.observe(world)
         record = {}
@@ -162,6 +164,8 @@ class PandaVecEnv:
         if unstable.any():
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
+            for term in reward_terms.values():
+                term[unstable] = 0.0
             done |= unstable
             self.fb = next_fb  # the other worlds' feedback, which the reset keeps
             self.reset(unstable)  # new episodes in those worlds; this step still returns the kept obs
@@ -170,7 +174,7 @@ class PandaVecEnv:
         record["object_lost"] = lost
         self.fb = next_fb
         self.obs = obs
-        return StepResult(obs, reward, done, success, unstable, record, object_lost=lost)
+        return StepResult(obs, reward, done, success, unstable, record, reward_terms, object_lost=lost)
 
     # Checkpointing -------------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -17,7 +17,7 @@ from pipeline.rl.networks import make_agent
 
 log = logging.getLogger("pipeline.train")
 
-TRAIN_COLUMNS = ["iteration", "frames", "er_mean", "er_std", "success", "sr_grid", "episodes", "unstable",
+TRAIN_COLUMNS = ["iteration", "frames", "er_mean", "er_std", "success", "sr_grid", "episodes", "unstable", "object_lost",
                  "loss_objective", "loss_critic", "seconds", "frames_per_s", "precision"]
 
 
@@ -93,20 +93,27 @@ class EpisodeStats:
 class TrainLog:
     """train.csv, appended row by row and flushed, so a killed run keeps every finished iteration."""
 
-    def __init__(self, path: Path, keep_until: int):
+    def __init__(self, path: Path, keep_until: int, reward_names: tuple[str, ...] = ()):
         self.path = Path(path)
+        self.columns = TRAIN_COLUMNS + [f"reward_{name}" for name in reward_names]
         rows = []
         if self.path.exists() and keep_until > 0:
             with self.path.open() as f:
                 rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= keep_until]
         with self.path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=TRAIN_COLUMNS)
+            writer = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(rows)
 
     def append(self, row: dict) -> None:
         with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=TRAIN_COLUMNS).writerow({k: row.get(k, "") for k in TRAIN_COLUMNS})
+            csv.DictWriter(f, fieldnames=self.columns).writerow({k: row.get(k, "") for k in self.columns})
+
+
+def reward_term_means(batch, names: tuple[str, ...]) -> dict[str, float]:
+    """Each reward term's mean per policy step over a collected batch: `reward_<name>`."""
+    means = batch["next", "reward_terms"].reshape(-1, len(names)).mean(0)
+    return {f"reward_{name}": float(value) for name, value in zip(names, means)}
 
 
 class Progress:

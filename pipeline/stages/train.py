@@ -21,7 +21,7 @@ from pipeline.envs.factory import make_sim_env
 from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
-from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, autocast, build_agent, resolve_precision
+from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, autocast, build_agent, resolve_precision, reward_term_means
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -36,6 +36,7 @@ def fingerprint(cfg: Config) -> str:
 
     setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
+    kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
@@ -87,7 +88,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         rng_state = state["torch_rng"]
         stats.returns = state["returns"]
         start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
-    train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration)
+    reward_names = vec_env.task.reward_names
+    train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration, reward_names=reward_names)
     if start_iteration >= iterations:
         return
 
@@ -134,12 +136,13 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "er_std": float(returns.std()) if episodes > 1 else float("nan"),
             "success": float(successes.mean()) if episodes else float("nan"),
             "sr_grid": sr_grid if graded else float("nan"),
-            "episodes": episodes, "unstable": vec_env.unstable_total,
+            "episodes": episodes, "unstable": vec_env.unstable_total, "object_lost": vec_env.object_lost_total,
             "loss_objective": float(losses["loss_objective"].detach()), "loss_critic": float(losses["loss_critic"].detach()),
             "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9), "precision": precision,
-        }
+        } | reward_term_means(batch, reward_names)
         train_log.append(row)
-        tracker.log_metrics({k: row[k] for k in ("er_mean", "success", "sr_grid", "loss_objective", "loss_critic")}, step=frames)
+        logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [f"reward_{n}" for n in reward_names]
+        tracker.log_metrics({k: row[k] for k in logged}, step=frames)
         progress.update(frames, frames_per_batch, row["er_mean"], row["success"], sr_grid)
         if iteration % train.checkpoint_every == 0 or iteration == iterations:
             checkpoint.save(path, {

@@ -147,3 +147,16 @@ def test_initial_configuration_noise(noise):
     if noise:
         assert deviation.max() > 0.9 * noise
     assert np.all((start.goal >= [0.3, -0.3, 0.2]) & (start.goal <= [0.7, 0.3, 0.6]))
+
+
+def test_reward_terms_are_named_and_sum_to_the_reward():
+    rng = np.random.default_rng(5)
+    for task in (_reach(), _push()):
+        s = WorldState(q=rng.normal(size=(4, 7)), dq=rng.normal(size=(4, 7)), ee=rng.uniform(0, 0.5, (4, 3)),
+                       goal=rng.uniform(0, 0.5, (4, 3)), obj=rng.uniform(0, 0.5, (4, 3)), obj_quat=np.tile([1.0, 0, 0, 0], (4, 1)))
+        a, a_previous = rng.uniform(-1, 1, (4, 7)), rng.uniform(-1, 1, (4, 7))
+        terms = task.reward_terms(s, a, a_previous)
+        assert tuple(terms) == task.reward_names
+        np.testing.assert_allclose(sum(terms.values()), task.reward(s, a, a_previous), rtol=0, atol=1e-12)
+        for name in ("velocity", "smoothness", "neutral", "limit"):
+            assert np.all(terms[name] <= 0), name  # penalties enter with their sign
