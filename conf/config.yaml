@@ -35,6 +35,10 @@ sweep:                    # set by conf/sweep/*.yaml (+sweep=NAME)
   finish_stages: [eval_real, replay, metrics]
   report: false           # after the multirun: the report
 
+tune:                     # set by conf/sweep/tune.yaml (+sweep=tune): each trial trains these spaces at this budget
+  spaces: []
+  frames: 0
+
 report:
   out_dir: ${paths.root}/report
   robustness_glob: ${paths.root}/velocity_limits/*/runs   # the velocity-limit sweep's run roots

@@ -179,6 +179,10 @@ def _entry(names: list[str] | None):
         multirun = _is_multirun()
         run_dir = OmegaConf.select(dcfg, "paths.run_dir", throw_on_resolution_failure=False)
         try:
+            if dcfg.sweep.name == "tune":  # an Optuna trial over tune.spaces: its objective goes to the sweeper
+                from pipeline.tune import run_trial
+
+                return run_trial(dcfg)
             run_dir = run_stages(dcfg, names)
         except UserError as error:
             if not multirun:

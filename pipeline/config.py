@@ -170,6 +170,15 @@ class SweepConfig:
 
 
 @dataclass
+class TuneConfig:
+    """+sweep=tune: each Optuna trial trains these spaces at this budget; the objective is their mean
+    simulated success (pipeline/tune.py)."""
+
+    spaces: list[str] = field(default_factory=list)
+    frames: int = 0
+
+
+@dataclass
 class TrackingConfig:
     enabled: bool = MISSING
     uri: str = MISSING
@@ -197,6 +206,7 @@ class Config:
     seed: int = MISSING
     stages: list[str] = MISSING
     sweep: SweepConfig = field(default_factory=SweepConfig)
+    tune: TuneConfig = field(default_factory=TuneConfig)
     report: dict[str, Any] = field(default_factory=dict)
 
 
@@ -254,6 +264,11 @@ def _check(cfg: Config) -> None:
     k = cfg.real.select_top_k
     _require(k is None or 1 <= k <= len(cfg.real.select_seeds),
              f"real.select_top_k={k} must be null or between 1 and the number of real.select_seeds ({len(cfg.real.select_seeds)})")
+    if cfg.sweep.name == "tune":
+        unknown = [s for s in cfg.tune.spaces if s not in ACTION_SPACE_NAMES]
+        _require(len(cfg.tune.spaces) >= 1 and not unknown,
+                 f"tune.spaces={list(cfg.tune.spaces)} must name at least one action space (unknown: {unknown}); valid: {', '.join(ACTION_SPACE_NAMES)}")
+        _require(cfg.tune.frames >= 1, f"tune.frames={cfg.tune.frames} must be >= 1 (each trial's budget per space)")
     bad = [stage for stage in list(cfg.stages) + list(cfg.sweep.finish_stages) if stage not in STAGES]
     _require(not bad, f"stages={list(cfg.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
 

@@ -1,0 +1,37 @@
+# @package _global_
+# Hyperparameter search, part of the method as in the paper (which tuned learning rates and reward
+# scales over 20,000 agents): Optuna's TPE over a small, explicit space of PPO and reward values.
+#   python -m pipeline -m +sweep=tune task=push
+#   python -m pipeline -m +sweep=tune task=reach hydra.sweeper.n_trials=8 tune.frames=300000
+# Each trial trains and evaluates in simulation every space of tune.spaces at tune.frames; the
+# objective is their mean simulated success (pipeline/tune.py). Each trial is an MLflow run under the
+# sweep's parent run; the best values are in <paths.root>/multirun/optimization_results.yaml and go
+# into conf/task/<task>.yaml by hand, with a comment naming this sweep and its budget.
+defaults:
+  - override /hydra/sweeper: optuna
+
+tune:
+  spaces: [jv, cp, mi_delta_jp]   # one joint velocity, one Cartesian position, one delta space
+  frames: 500_000
+sweep:
+  name: tune
+hydra:
+  mode: MULTIRUN
+  sweep:
+    subdir: tune/${task.name}/trial${hydra:job.num}
+  sweeper:
+    direction: maximize
+    study_name: tune_${task.name}
+    n_trials: 20
+    n_jobs: 1
+    sampler:
+      _target_: optuna.samplers.TPESampler
+      seed: 0
+      n_startup_trials: 6
+    params:
+      task.ppo.lr: tag(log, interval(1e-4, 1e-3))
+      task.ppo.epochs: range(3, 6)           # 3 to 6, inclusive
+      task.ppo.init_log_std: interval(-1.5, -0.3)
+      task.rewards.length_scale: interval(0.05, 0.3)
+      task.rewards.velocity: tag(log, interval(1e-3, 2e-2))
+      task.rewards.smoothness: tag(log, interval(2e-3, 5e-2))
