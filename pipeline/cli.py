@@ -144,7 +144,11 @@ def _configs(overrides: list[str], multirun: bool) -> tuple[bool, list[tuple[lis
             del base["hydra"]
         return False, [(overrides, validate(_compose(overrides) if swept else base))]
     if not str(base.hydra.sweeper.get("_target_", "")).endswith("BasicSweeper"):
-        return True, []  # another sweeper: its jobs are checked as they start
+        # Another sweeper (e.g. Optuna) chooses the swept values as it goes: check the fixed ones.
+        fixed = [o.input_line for o in parsed if not o.is_sweep_override()]
+        with open_dict(base):
+            del base["hydra"]
+        return True, [(fixed, validate(base))]
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 
     params = [f"{key}={value}" for key, value in (base.hydra.sweeper.get("params") or {}).items()]
@@ -166,7 +170,9 @@ def _configs(overrides: list[str], multirun: bool) -> tuple[bool, list[tuple[lis
 
 def _in_job(error: UserError, job: list[str], overrides: list[str]) -> UserError:
     """The error of one job of a multirun, named by the job's swept values."""
-    error.args = (f"{error} (in the job {' '.join(o for o in job if o not in overrides)})",)
+    swept = [o for o in job if o not in overrides]
+    if swept:
+        error.args = (f"{error} (in the job {' '.join(swept)})",)
     return error
 
 

@@ -186,6 +186,7 @@ CASES = {
     "multirun-bad-swept-range": (None, ["-m", "action_space.velocity_fraction=0.5,2"], ["velocity_fraction=2.0", "in the job"]),
     "multirun-tracking": (None, ["-m", TRACKING, "seed=0,1", "tracking.uri=bogus://nowhere"], ["bogus://nowhere"]),
     "multirun-sweep-root": (None, ["-m", "+sweep=smoke", "paths.root=/proc/forbidden"], ["paths.root=/proc/forbidden", "in the job"]),
+    "multirun-other-sweeper": (None, ["-m", "+sweep=tune", "train.frames=0"], ["train.frames=0", ">= 1"]),
 }
 
 
