@@ -6,7 +6,7 @@ init_noise: 0.05            # rad, uniform noise on q_def at episode start
 goal_low: [0.3, -0.35, 0.15]   # m, goal sampling box (robot base frame)
 goal_high: [0.65, 0.35, 0.6]   # x <= 0.65: with 0.7 the far corner sat at the edge of the arm's reach
 eval_grid: [3, 3, 3]        # evaluation goals: a grid spanning the goal box
-frames: 1_500_000            # the default training budget (train.frames), environment steps summed over worlds
+frames: 2_000_000            # the default training budget (train.frames), environment steps summed over worlds
 network: [512, 256, 128, 64]        # the paper's reach MLP (policy and value)
 torque_extra_layers: [1024, 1024]   # jt gets two more layers, as the paper's
 rewards:
@@ -21,8 +21,8 @@ rewards:
 ppo:
   n_envs: 128
   steps_per_env: 32         # frames per batch = n_envs * steps_per_env
-  epochs: 3                 # PPO updates dominate the wall time (bench/train_reach.py measures both)
-  minibatches: 2
+  epochs: 5                 # 5 x 4 minibatches: JP reached 0.9 on the grid in 0.8M frames, against 0.3 with 3 x 2
+  minibatches: 4            # (bench/learning.py, docs/bench/learning.jsonl)
   lr: 3.0e-4
   gamma: 0.98
   gae_lambda: 0.95
