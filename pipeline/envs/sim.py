@@ -22,6 +22,8 @@ PER_WORLD_FIELDS = ("body_mass", "body_inertia", "geom_friction")
 # What a checkpoint's world states are; training's resume fingerprint includes it, so a run folder
 # written by another layout (the earlier mujoco.rollout backend's FULLPHYSICS rows) is not resumed.
 STATE_LAYOUT = "mujoco.batch mjSTATE_INTEGRATION"
+RECORDED = ("qpos", "qvel", "sensordata")  # what a policy step records at every substep
+CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL.value)
 
 
 @dataclass
@@ -61,6 +63,7 @@ class SimBackend:
         self._reset_row = self.state[0].copy()
         self.targets = JointTargets(n_worlds)
         self._records: dict[int, dict] = {}
+        self._record_lists: dict[int, list] = {}  # the same arrays as Batch's C call takes them
         self.applied_tau = np.zeros((n_worlds, N_JOINTS))
         self.controller_tau = np.zeros((n_worlds, N_JOINTS))
 
@@ -94,9 +97,7 @@ class SimBackend:
         n_ticks = n_ticks or self.ticks_per_step
         q_d, dq_d, tau_ff = self.targets.ticks(command, n_ticks, self.dt)
         control = np.ascontiguousarray(self.impedance.actuator_ctrl(q_d, dq_d, tau_ff))
-        records = self.batch.rollout(n_ticks, control, record=("qpos", "qvel", "sensordata"),
-                                     out=self._records.get(n_ticks))
-        self._records[n_ticks] = records
+        records = self._rollout(n_ticks, control)
         q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
         sensors = records["sensordata"]
         unstable = (~np.all(np.isfinite(self.qpos), axis=1) | ~np.all(np.isfinite(self.qvel), axis=1)
@@ -104,6 +105,20 @@ class SimBackend:
         self.applied_tau = sensors[:, -1, :N_JOINTS].copy()
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
         return Ticks(q.copy(), dq.copy(), sensors[:, :, :N_JOINTS].copy(), q_d, self.dt), unstable
+
+    def _rollout(self, n_ticks: int, control: np.ndarray) -> dict:
+        """Batch.rollout of n_ticks substeps, recorded into the arrays of the first call of that length.
+        From the second call on, Batch's C call itself: Batch.rollout's argument checks and conversions
+        cost 12 us of Python a call, a tenth of a single world's step; the arrays and control are the ones
+        they checked (mujoco is pinned; tests/unit/test_single_world.py holds both paths equal)."""
+        records = self._records.get(n_ticks)
+        if records is None or control.shape != (self.n_worlds, n_ticks, self.model.nu) or control.dtype != np.float64:
+            records = self.batch.rollout(n_ticks, control, record=RECORDED, out=records)
+            self._records[n_ticks] = records
+            self._record_lists[n_ticks] = [(item, 0, records[item]) for item in RECORDED]
+        else:
+            self.batch._check(None, self.batch._b.rollout(None, n_ticks, control, CTRL_SPEC, self._record_lists[n_ticks]))
+        return records
 
     def state_dict(self) -> dict:
         state = {"state": self.state.copy(), "q_d": self.targets.q_d.copy(), "applied_tau": self.applied_tau.copy(),
@@ -131,6 +146,7 @@ class SimBackend:
         # The views of the state rows keep the batch (and its threads) alive: drop them all.
         self.batch = self.state = self.qpos = self.qvel = None
         self._records.clear()
+        self._record_lists.clear()
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (N, 3) and orientation quaternion (N, 4) of the pushed object."""

@@ -69,6 +69,9 @@ class PandaVecEnv:
         self.previous_action = np.zeros((n, action_space.dim))
         self.obs = np.zeros((n, task.obs_dim))
         self._history = None
+        # The constraint flags' function (metrics.constraint_violations' signature and results); the
+        # single Gymnasium env sets envs/single.py's, the same flags at a fraction of the cost for N = 1.
+        self.constraint_violations = metrics.constraint_violations
         self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
@@ -138,8 +141,8 @@ class PandaVecEnv:
         obs = self.task.observe(world)
         record = {}
         if self.track_constraints:
-            flags, self._history = metrics.constraint_violations(ticks.q, ticks.dq, ticks.tau, ticks.dt,
-                                                                 history=self._history, fresh=self._fresh)
+            flags, self._history = self.constraint_violations(ticks.q, ticks.dq, ticks.tau, ticks.dt,
+                                                              history=self._history, fresh=self._fresh)
             record = {
                 "a": action, "target": target, "feedback": self.action_space.feedback(fb),
                 "next_feedback": self.action_space.feedback(next_fb), "q": next_fb.q, "dq": next_fb.dq,
