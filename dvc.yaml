@@ -1,5 +1,5 @@
 # The study as a DVC pipeline: per (task, action space, seed) train -> eval_sim -> eval_real ->
-# replay -> metrics, then one report. `dvc repro` reruns only what changed (code, conf/, params).
+# replay -> metrics, and the gap budget (gap) beside them, then one report. `dvc repro` reruns only what changed (code, conf/, params).
 # Budgets and the study's extent are in params.yaml. The commands call `python`: activate the
 # project's environment first (`source .venv/bin/activate`).
 stages:
@@ -86,6 +86,36 @@ stages:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/eval_real.parquet
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/replay.parquet
+
+  gap:
+    matrix:
+      task: ${study.tasks}
+      action_space: ${study.action_spaces}
+      seed: ${study.seeds}
+    cmd: >-
+      python -m pipeline.stages.gap task=${item.task} action_space=${item.action_space} seed=${item.seed}
+      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking}
+      real.select_top_k=${study.select_top_k} real.select_seeds=[0,1,2,3,4] real.gap_top_k=${study.gap_top_k} ${study.overrides}
+    deps:
+      - pipeline
+      - conf
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/checkpoint.pt
+      # Like eval_real: only the best seeds by final reward are evaluated.
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed0/train.csv
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed1/train.csv
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed2/train.csv
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed3/train.csv
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed4/train.csv
+    params:
+      - study.eval_episodes
+      - study.select_top_k
+      - study.gap_top_k
+      - study.overrides
+    outs:
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/gap.csv
+    metrics:
+      - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/gap.json:
+          cache: false
 
   metrics:
     matrix:

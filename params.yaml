@@ -8,5 +8,6 @@ study:
   frames: 1500000          # train.frames of every run
   eval_episodes: 27        # eval.episodes
   select_top_k: 3          # the best 3 of 5 seeds by final reward go to the real robot
+  gap_top_k: 1             # the gap budget for the best of them (its cost: README, "How long the study takes")
   tracking: true           # log to MLflow (tracking.enabled)
   overrides: ""            # more Hydra overrides for every stage, e.g. "task.ppo.n_envs=64 sim.n_threads=1"

@@ -114,8 +114,9 @@ def _finish_run(run_dir: str, stages: list[str], parent: str | None) -> str | No
 
 
 class StudyCallback(Callback):
-    """After a multirun with sweep.finish: the remaining stages of every job's run (real evaluation
-    of the selected seeds, replay, metrics), in parallel; then, with sweep.report, the report."""
+    """After a multirun with sweep.finish: the remaining stages of every job's run (sweep.finish_stages:
+    real evaluation of the selected seeds, replay, for +sweep=paper the gap budget, metrics), in
+    parallel; then, with sweep.report, the report."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         import logging

@@ -16,7 +16,7 @@ from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTE
 from pipeline.errors import UserError, one_line, schema_type, unknown_key_message
 
 TASK_NAMES = ("reach", "push")
-STAGES = ("train", "eval_sim", "eval_real", "replay", "metrics")
+STAGES = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
 REAL_BACKENDS = ("twin", "log")
 PRECISIONS = ("auto", "fp32", "bf16")
 
@@ -156,6 +156,8 @@ class RealConfig:
     # `select_top_k` by final training reward go to the real robot. null: every seed goes.
     select_top_k: Optional[int] = None
     select_seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
+    # The gap stage runs for the best `gap_top_k` of the seeds that go to the robot (null: all of them).
+    gap_top_k: Optional[int] = None
     twin: dict[str, Any] = field(default_factory=dict)
 
 
@@ -264,6 +266,15 @@ def _check(cfg: Config) -> None:
     k = cfg.real.select_top_k
     _require(k is None or 1 <= k <= len(cfg.real.select_seeds),
              f"real.select_top_k={k} must be null or between 1 and the number of real.select_seeds ({len(cfg.real.select_seeds)})")
+    g = cfg.real.gap_top_k
+    _require(g is None or 1 <= g <= (k or len(cfg.real.select_seeds)),
+             f"real.gap_top_k={g} must be null or between 1 and the number of seeds that go to the robot ({k or len(cfg.real.select_seeds)})")
+    if cfg.real.backend == "twin":
+        seeds = cfg.real.twin.get("seeds")
+        _require(isinstance(seeds, list) and len(seeds) >= 1 and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == len(seeds),
+                 f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]")
+    _require(cfg.real.backend == "twin" or "gap" not in list(cfg.stages) + list(cfg.sweep.finish_stages),
+             f"the gap stage varies the twin's factors and needs real.backend=twin, not {cfg.real.backend!r}")
     if cfg.sweep.name == "tune":
         unknown = [s for s in cfg.tune.spaces if s not in ACTION_SPACE_NAMES]
         _require(len(cfg.tune.spaces) >= 1 and not unknown,

@@ -31,6 +31,7 @@ from pipeline.robot.limits import CONSTRAINTS, JOINT, N_JOINTS
 
 __all__ = [
     "constraint_violations",
+    "window_means",
     "success_rate",
     "final_distances",
     "accuracy_cm",
@@ -40,6 +41,12 @@ __all__ = [
     "ote",
     "er_final",
 ]
+
+#: The metrics of one trajectory table that the stages report per world (besides ECV's breakdown):
+#: SR, ACC over successful and over all episodes, ECV, NTE.
+TABLE_METRICS = ("sr", "acc_cm", "acc_all_cm", "ecv", "nte")
+#: The real-robot metrics of metrics.json that are kept per twin draw (`real_draws`).
+REAL_KEYS = ("sr_real", "acc_real_cm", "acc_real_all_cm", "ecv_real", "nte_real", "ote_rad", "ote_m")
 
 #: Torque counts as "at the limit" from this fraction of tau_max on: the simulator clamps the applied
 #: torque to exactly tau_max, and the clamp may land a rounding error below it.
@@ -159,6 +166,25 @@ def constraint_violations(q, dq, tau, dt, limits=JOINT, history=None, fresh=None
         "ticks": np.minimum(ticks + t, 2),
     }
     return flags, new_history
+
+
+def window_means(q, dq, tau, counts):
+    """One policy step's controller ticks (N, T, J) brought onto a coarser clock whose windows hold
+    `counts` ticks each (sum T): the position at each window's end, the mean velocity and torque over it.
+
+    For a semi-implicit integrator (MuJoCo's Euler and implicitfast, q_k = q_{k-1} + dt dq_k) the mean
+    velocity is the window's displacement over its duration, which is exactly what a simulation stepping
+    at the coarse rate reports for one of its steps; so both can be judged by ``constraint_violations``.
+    Returns (q, dq, tau), each (N, len(counts), J).
+    """
+    q, dq, tau = (np.asarray(x, dtype=np.float64) for x in (q, dq, tau))
+    counts = np.asarray(counts, dtype=np.int64)
+    if counts.ndim != 1 or counts.size == 0 or np.any(counts < 1) or counts.sum() != q.shape[1]:
+        raise ValueError(f"counts must be positive tick counts summing to the {q.shape[1]} ticks, got {counts.tolist()}")
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    mean = lambda x: np.add.reduceat(x, starts, axis=1) / counts[None, :, None]  # noqa: E731
+    return q[:, ends - 1], mean(dq), mean(tau)
 
 
 # --------------------------------------------------------------------------- table helpers

@@ -17,12 +17,16 @@ the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
     start_obj_x, start_obj_y, start_obj_z   push only: the object's initial position
     reward, success                      the step's reward; the task's success test after the step
     viol_<constraint>                    one bool per constraint (pipeline.robot.limits.CONSTRAINTS),
-                                         true when any controller tick of the step violated it
+                                         true when any tick of the step violated it, on the training
+                                         simulation's 120 Hz controller clock (the twin's 1 kHz ticks
+                                         brought onto it: docs/real_robot.md)
     violation                            any viol_*
     unstable                             the physics blew up in this step (the world was reset)
     object_lost                          push: the box left the table in this step, which ends the episode
                                          (off the top's extent, below it by more than the box's edge, or
                                          launched above it: pipeline/envs/table.py)
+    twin_seed                            eval_real on the twin only: the twin draw (real.twin.seeds) of the
+                                         episode; episode ids run on across draws. Optional.
 
 Units are SI throughout. `write_trajectories` writes atomically, so a crash never leaves half a file.
 """
@@ -36,6 +40,9 @@ import pandas as pd
 
 from pipeline.errors import UserError, one_line
 from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
+
+#: The optional column naming each row's twin draw (eval_real on the twin).
+TWIN_SEED = "twin_seed"
 
 
 def required_columns(task: str) -> list[str]:

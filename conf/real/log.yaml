@@ -3,4 +3,5 @@ backend: log
 log_path: ???               # a Parquet file in the trajectory schema
 select_top_k: null
 select_seeds: [0, 1, 2, 3, 4]
+gap_top_k: null
 twin: {}

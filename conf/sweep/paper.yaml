@@ -2,14 +2,17 @@
 # The whole study: 13 action spaces x 2 tasks x 5 seeds (DESIGN §2, Protocol).
 #   python -m pipeline -m +sweep=paper
 # Each job trains and evaluates in simulation; when the multirun ends, the best 3 of 5 seeds per
-# (task, action space) by final training reward are evaluated on the real robot, every run gets its
-# metrics, and the report is written (pipeline.callbacks.StudyCallback).
+# (task, action space) by final training reward are evaluated on the real robot, the best of them
+# gets its gap budget, every run gets its metrics, and the report is written
+# (pipeline.callbacks.StudyCallback).
 stages: [train, eval_sim]
 real:
   select_top_k: 3
+  gap_top_k: 1
 sweep:
   name: paper
   finish: true
+  finish_stages: [eval_real, replay, gap, metrics]
   report: true
 hydra:
   mode: MULTIRUN

@@ -271,12 +271,15 @@ class SafetyLayer:
 
     ``mode`` is the rate limiter's: "tracking" (default, brakes in time for held targets) or "libfranka"
     (libfranka's literal rule, which oscillates about held targets; see JointRateLimiter).
-    Disabled, the target comes back unchanged with its finite-difference velocity.
+    Disabled, the target comes back unchanged with its finite-difference velocity. ``low_pass`` and
+    ``rate_limit`` switch one stage off alone (the twin's gap budget); a skipped limiter leaves the
+    finite-difference velocity of what the filter gave.
     """
 
     def __init__(self, cutoff_hz: float = 5.0, dt: float = 1e-3, margin: float = 1.0, enabled: bool = True,
-                 mode: str = "tracking"):
+                 mode: str = "tracking", low_pass: bool = True, rate_limit: bool = True):
         self.enabled = bool(enabled)
+        self.low_pass, self.rate_limit = bool(low_pass), bool(rate_limit)
         self.dt = float(dt)
         self.filter = LowPassFilter(cutoff_hz, dt)
         self.limiter = JointRateLimiter(dt, margin=margin, mode=mode)
@@ -301,6 +304,11 @@ class SafetyLayer:
             dq = (q_target - self._q_last) / self.dt
             self._q_last = q_target.copy()
             return q_target.copy(), dq
-        q_safe, dq_safe = self.limiter(self.filter(q_target))
+        filtered = self.filter(q_target) if self.low_pass else q_target
+        if self.rate_limit:
+            q_safe, dq_safe = self.limiter(filtered)
+        else:
+            _check_finite(filtered, "commanded position")
+            q_safe, dq_safe = np.array(filtered, dtype=np.float64), (filtered - self._q_last) / self.dt
         self._q_last = q_safe.copy()
         return q_safe, dq_safe

@@ -79,14 +79,16 @@ def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool 
                        randomization=randomization, track_constraints=track_constraints)
 
 
-def make_twin_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = True, n_threads: int | None = None) -> PandaVecEnv:
-    """The twin ("real" robot) for cfg's task and action space, N worlds."""
+def make_twin_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = True, n_threads: int | None = None,
+                  params=None) -> PandaVecEnv:
+    """The twin ("real" robot) for cfg's task and action space, N worlds; `params` (a TwinParams) in
+    place of cfg's first draw (another draw, a variant of the gap budget)."""
     from pipeline.real.twin import TwinBackend, TwinParams
 
-    params = TwinParams.from_config(dict(cfg.real.twin))
+    params = TwinParams.from_config(dict(cfg.real.twin)) if params is None else params
     action_space = make_action_space(cfg)
     backend = TwinBackend(cfg.task.name, n_worlds, make_impedance(cfg, action_space), cfg.sim.policy_hz, params,
-                          cfg.sim.joint_damping, torque_mode=action_space.mode == "torque",
+                          JointDynamics(cfg.sim.armature, cfg.sim.joint_damping), torque_mode=action_space.mode == "torque",
                           n_threads=cfg.sim.n_threads if n_threads is None else n_threads, noise_seed=seed,
                           max_joint_speed=cfg.sim.max_joint_speed)
     return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(backend.model), cfg.task.episode_steps, seed,

@@ -35,6 +35,13 @@ class Ticks:
     tau: np.ndarray  # applied joint torque, gravity compensation included, after saturation
     q_d: np.ndarray  # the joint position target the controller tracked
     dt: float
+    # The same step on the clock constraints are judged on, where it differs from the controller's (the
+    # 1 kHz twin's, judged at the training simulation's 120 Hz: pipeline/real/twin.py); None: these ticks.
+    judged: "Ticks | None" = None
+
+    @property
+    def for_constraints(self) -> "Ticks":
+        return self if self.judged is None else self.judged
 
 
 class SimBackend:

@@ -141,7 +141,8 @@ class PandaVecEnv:
         obs = self.task.observe(world)
         record = {}
         if self.track_constraints:
-            flags, self._history = self.constraint_violations(ticks.q, ticks.dq, ticks.tau, ticks.dt,
+            judged = ticks.for_constraints
+            flags, self._history = self.constraint_violations(judged.q, judged.dq, judged.tau, judged.dt,
                                                               history=self._history, fresh=self._fresh)
             record = {
                 "a": action, "target": target, "feedback": self.action_space.feedback(fb),

@@ -7,9 +7,16 @@ with gravity from the controller's *nominal* model (Pinocchio, the unperturbed M
 saturation -> actuation delay -> a MuJoCo world whose dynamics differ from the training simulation:
 perturbed link masses/inertias/centres of mass, joint Coulomb and viscous friction, more armature,
 and a box outside the training randomisation. conf/real/twin.yaml documents every parameter.
+
+Each way the twin differs from the training simulation is one entry of `FACTORS`, with the values
+that turn it off (the training simulation's): the gap budget (pipeline/real/gap.py) derives its
+variants from that list alone. `real.twin.seeds` draws the link errors several times (`TwinParams.draws`).
+Constraints are judged on the training simulation's controller clock (`constraint_hz`), see
+`clock_windows` and docs/real_robot.md.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -17,6 +24,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from pipeline import metrics
 from pipeline.control.action_spaces import JointCommand
 from pipeline.control.jic import JointImpedance
 from pipeline.control.safety import SafetyLayer
@@ -30,13 +38,18 @@ _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 @dataclass(frozen=True)
 class TwinParams:
+    """One draw of the twin. `None` for armature or a box parameter: the training simulation's value."""
+
     physics_hz: float
-    safety_enabled: bool
+    constraint_hz: float  # the clock constraints are judged on (the training simulation's controller rate)
+    safety_enabled: bool  # the safety layer at all (never for jt)
+    low_pass: bool  # its low-pass filter
+    rate_limit: bool  # its rate limiter
     cutoff_hz: float
     margin: float
     coulomb_friction: tuple
     viscous_friction: tuple
-    armature: float
+    armature: float | None
     mass_error: float
     inertia_error: float
     com_error: float
@@ -44,23 +57,85 @@ class TwinParams:
     q_noise: float
     dq_noise: float
     torque_saturation: float
-    box_friction: float
-    box_mass: float
+    box_friction: float | None
+    box_mass: float | None
     seed: int
 
     @classmethod
-    def from_config(cls, twin: dict) -> "TwinParams":
+    def from_config(cls, twin: dict, seed: int | None = None) -> "TwinParams":
+        """The draw of `seed` (default: the first of twin["seeds"])."""
         safety = twin["safety"]
-        return cls(float(twin["physics_hz"]), bool(safety["enabled"]), float(safety["cutoff_hz"]), float(safety["margin"]),
-                   tuple(twin["coulomb_friction"]), tuple(twin["viscous_friction"]), float(twin["armature"]),
-                   float(twin["mass_error"]), float(twin["inertia_error"]), float(twin["com_error"]), int(twin["delay_ms"]),
-                   float(twin["q_noise"]), float(twin["dq_noise"]), float(twin["torque_saturation"]),
-                   float(twin["box_friction"]), float(twin["box_mass"]), int(twin["seed"]))
+        optional = lambda key: None if twin[key] is None else float(twin[key])  # noqa: E731
+        return cls(float(twin["physics_hz"]), float(twin["constraint_hz"]), bool(safety["enabled"]),
+                   bool(safety["low_pass"]), bool(safety["rate_limit"]), float(safety["cutoff_hz"]),
+                   float(safety["margin"]), tuple(float(v) for v in twin["coulomb_friction"]),
+                   tuple(float(v) for v in twin["viscous_friction"]), optional("armature"), float(twin["mass_error"]),
+                   float(twin["inertia_error"]), float(twin["com_error"]), int(twin["delay_ms"]), float(twin["q_noise"]),
+                   float(twin["dq_noise"]), float(twin["torque_saturation"]), optional("box_friction"),
+                   optional("box_mass"), int(twin["seeds"][0] if seed is None else seed))
+
+    @classmethod
+    def draws(cls, twin: dict) -> list["TwinParams"]:
+        """One twin per seed of twin["seeds"]: the same parameters, other draws of the link errors."""
+        return [cls.from_config(twin, int(seed)) for seed in twin["seeds"]]
+
+    def safety_on(self, torque_mode: bool) -> bool:
+        return self.safety_enabled and (self.low_pass or self.rate_limit) and not torque_mode
+
+    def effective(self, scene: str, torque_mode: bool) -> "TwinParams":
+        """These parameters with the ones that cannot matter here normalised: two twins with equal
+        effective parameters give the same trajectories (the gap stage evaluates such variants once)."""
+        changes = {}
+        if not self.safety_on(torque_mode):
+            changes |= {"safety_enabled": False, "low_pass": False, "rate_limit": False}
+        if self.mass_error == self.inertia_error == self.com_error == 0:
+            changes["seed"] = 0  # the seed draws the link errors only
+        if scene != "push":
+            changes |= {"box_friction": None, "box_mass": None}
+        return dataclasses.replace(self, **changes)
 
 
-def twin_model(scene: str, params: TwinParams, sim_joint_damping: float) -> mujoco.MjModel:
-    """The twin's world: the same MJCF with its dynamics perturbed as params says (seeded)."""
-    model = load_scene(scene, 1.0 / params.physics_hz, JointDynamics(params.armature, sim_joint_damping))
+@dataclass(frozen=True)
+class Factor:
+    """One way the twin differs from the training simulation, and the TwinParams that turn it off."""
+
+    name: str
+    label: str
+    off: dict  # TwinParams field -> the training simulation's value
+    scenes: tuple = ("reach", "push")
+
+
+_NO_FRICTION = (0.0,) * N_JOINTS
+#: Every twin factor, declared once; the gap budget and its report derive from this list.
+FACTORS = (
+    Factor("low_pass", "low-pass filter", {"low_pass": False}),
+    Factor("rate_limit", "rate limiter", {"rate_limit": False}),
+    Factor("delay", "actuation delay", {"delay_ms": 0}),
+    Factor("friction", "joint friction", {"coulomb_friction": _NO_FRICTION, "viscous_friction": _NO_FRICTION}),
+    Factor("armature", "armature", {"armature": None}),
+    Factor("link_errors", "link mass/inertia/CoM errors", {"mass_error": 0.0, "inertia_error": 0.0, "com_error": 0.0}),
+    Factor("sensor_noise", "sensor noise", {"q_noise": 0.0, "dq_noise": 0.0}),
+    # The training simulation saturates the joint torque at tau_max too (robot/model.py).
+    Factor("torque_saturation", "torque saturation", {"torque_saturation": 1.0}),
+    Factor("box_friction", "box friction", {"box_friction": None}, ("push",)),
+    Factor("box_mass", "box mass", {"box_mass": None}, ("push",)),
+)
+
+
+def factors_for(scene: str) -> tuple[Factor, ...]:
+    return tuple(f for f in FACTORS if scene in f.scenes)
+
+
+def without(params: TwinParams, *factors: Factor) -> TwinParams:
+    """`params` with the given factors turned off."""
+    return dataclasses.replace(params, **{k: v for f in factors for k, v in f.off.items()})
+
+
+def twin_model(scene: str, params: TwinParams, sim: JointDynamics) -> mujoco.MjModel:
+    """The twin's world: the same MJCF with its dynamics perturbed as params says (seeded); `sim` is
+    the training simulation's joint dynamics (armature where params has none, the joint damping)."""
+    armature = sim.armature if params.armature is None else params.armature
+    model = load_scene(scene, 1.0 / params.physics_hz, JointDynamics(armature, sim.damping))
     rng = np.random.default_rng(params.seed)
     links = [int(model.jnt_bodyid[j]) for j in range(N_JOINTS)]
     hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
@@ -76,25 +151,49 @@ def twin_model(scene: str, params: TwinParams, sim_joint_damping: float) -> mujo
     if scene == "push":
         geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object")
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
-        model.geom_friction[geom, 0] = params.box_friction
-        model.body_inertia[body] *= params.box_mass / model.body_mass[body]
-        model.body_mass[body] = params.box_mass
+        if params.box_friction is not None:
+            model.geom_friction[geom, 0] = params.box_friction
+        if params.box_mass is not None:
+            model.body_inertia[body] *= params.box_mass / model.body_mass[body]
+            model.body_mass[body] = params.box_mass
+    # Masses, inertias and centres of mass feed constants MuJoCo derives when it compiles (the box's
+    # mass matrix dof_M0, body_subtreemass, the constraint invweights): without this the 0.6 kg box
+    # falls at 19.6 m/s^2 (docs/physics.md, docs/real_robot.md).
+    mujoco.mj_setConst(model, mujoco.MjData(model))
     return model
+
+
+def clock_windows(step: int, physics_hz: float, policy_hz: float, constraint_hz: float) -> list[int]:
+    """Ticks of each window of the constraint clock in policy step `step` (counted since the twin
+    started): window k ends at tick floor(k physics_hz / constraint_hz), so the windows of a step tile
+    its ticks exactly (8 or 9 ms each for 120 Hz on the 1 kHz twin). A clock at or above the physics
+    rate judges every tick; below it, it must be a multiple of the policy rate."""
+    if constraint_hz >= physics_hz:
+        ratio = physics_hz / policy_hz
+        return [1] * (math.floor((step + 1) * ratio + 1e-9) - math.floor(step * ratio + 1e-9))
+    per_step = round(constraint_hz / policy_hz)
+    if abs(per_step * policy_hz - constraint_hz) > 1e-9 * constraint_hz:
+        raise ValueError(f"constraint_hz={constraint_hz} must be a multiple of the policy rate {policy_hz} Hz "
+                         f"or at least the physics rate {physics_hz} Hz")
+    ratio = physics_hz / constraint_hz
+    ends = [math.floor((step * per_step + j) * ratio + 1e-9) for j in range(per_step + 1)]
+    return [b - a for a, b in zip(ends, ends[1:])]
 
 
 class TwinBackend:
     def __init__(self, scene: str, n_worlds: int, impedance: JointImpedance, policy_hz: float, params: TwinParams,
-                 sim_joint_damping: float, torque_mode: bool, n_threads: int = 1, noise_seed: int = 0,
+                 sim: JointDynamics, torque_mode: bool, n_threads: int = 1, noise_seed: int = 0,
                  max_joint_speed: float = 20.0):
         self.params, self.n_worlds, self.impedance = params, n_worlds, impedance
-        self.model = twin_model(scene, params, sim_joint_damping)
+        self.model = twin_model(scene, params, sim)
         JointImpedance(np.zeros(N_JOINTS), np.zeros(N_JOINTS)).configure_actuators(self.model)  # plain torque motors
         self.models = [self.model] * n_worlds
         self.dt, self.policy_hz = self.model.opt.timestep, policy_hz
         self.nq, self.nv = self.model.nq, self.model.nv
         self.max_joint_speed = max_joint_speed
         self.pin_model, self.pin_data = load_pinocchio()  # the controller's nominal model
-        self.safety = SafetyLayer(params.cutoff_hz, self.dt, params.margin, enabled=params.safety_enabled and not torque_mode)
+        self.safety = SafetyLayer(params.cutoff_hz, self.dt, params.margin, enabled=params.safety_on(torque_mode),
+                                  low_pass=params.low_pass, rate_limit=params.rate_limit)
         self.targets = JointTargets(n_worlds)
         self.noise = np.random.default_rng(noise_seed)
         self._datas = [mujoco.MjData(self.model) for _ in range(max(1, n_threads))]
@@ -155,14 +254,15 @@ class TwinBackend:
         self._pending[:, mask] = self.gravity(self.qpos[mask, :N_JOINTS])[None]
         self.controller_tau[mask] = 0.0
 
-    def _ticks_this_step(self) -> int:
+    def _ticks_this_step(self) -> list[int]:
+        """The ticks of this policy step, per window of the constraint clock."""
         k = self._policy_steps
         self._policy_steps += 1
-        ratio = self.params.physics_hz / self.policy_hz
-        return math.floor((k + 1) * ratio + 1e-9) - math.floor(k * ratio + 1e-9)
+        return clock_windows(k, self.params.physics_hz, self.policy_hz, self.params.constraint_hz)
 
     def step(self, command: JointCommand) -> tuple[Ticks, np.ndarray]:
-        n_ticks = self._ticks_this_step()
+        windows = self._ticks_this_step()
+        n_ticks = sum(windows)
         q_d, dq_d, tau_ff = self.targets.ticks(command, n_ticks, self.dt)
         n = self.n_worlds
         q_out, dq_out, tau_out, q_d_out = (np.empty((n, n_ticks, N_JOINTS)) for _ in range(4))
@@ -186,7 +286,11 @@ class TwinBackend:
             self.controller_tau = law
         self._sense()
         unstable = ~np.all(np.isfinite(self.state), axis=1) | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1)
-        return Ticks(q_out, dq_out, tau_out, q_d_out, self.dt), unstable
+        # Judged on the constraint clock: position at each window's end, mean velocity and torque over it
+        # (what the training simulation's semi-implicit step reports for one of its ticks).
+        judged = None if len(windows) == n_ticks else \
+            Ticks(*metrics.window_means(q_out, dq_out, tau_out, windows), q_d_out, 1.0 / self.params.constraint_hz)
+        return Ticks(q_out, dq_out, tau_out, q_d_out, self.dt, judged=judged), unstable
 
     def close(self) -> None:
         self._pool.close()

@@ -3,8 +3,8 @@
     from pipeline.report import write_report
     write_report(["outputs/runs"], "outputs/report", robustness_roots=["outputs/robustness"])
 
-writes `table.md`, `table.tex`, `table.csv`, `claims.md`, `runs.csv` and `figures/*.png` into the
-output folder (DESIGN.md §5). Modules: `collect` (run folders -> tables), `tables`, `figures`,
+writes `table.md`, `table.tex`, `table.csv`, `claims.md`, `runs.csv`, `gap.md`, `gap.csv` (the gap
+budget per twin factor) and `figures/*.png` into the output folder (DESIGN.md §5). Modules: `collect` (run folders -> tables), `tables`, `figures`,
 `claims`. Partial studies work: whatever is missing is listed in the outputs, never fatal.
 """
 from __future__ import annotations
@@ -31,12 +31,14 @@ def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
         if robustness_roots else None
 
     paper = tables.load_paper_table()
-    table = tables.build_table(study.runs, paper)
+    table = tables.build_table(study.runs, paper, draws=study.draws)
     missing = tables.missing_pieces(table, study.runs)
     paths = tables.write_tables(table, out_dir, missing + study.problems)
+    gap = tables.gap_table(study.gap, study.runs)
+    paths |= tables.write_gap(gap, out_dir)
 
     figure_paths, figure_notes = figures.write_figures(
-        study.runs, study.curves, sweep.runs if sweep else None, out_dir)
+        study.runs, study.curves, sweep.runs if sweep else None, out_dir, gap=gap)
 
     ours = claims.evaluate_claims(study.runs, sweep.runs if sweep else None)
     on_paper = claims.evaluate_claims(claims.paper_as_runs(paper))

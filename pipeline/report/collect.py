@@ -1,8 +1,10 @@
 """Read run folders into tidy tables: one row per run, and the learning curves.
 
 A run folder is `<root>/<task>/<action_space>/seed<k>/` with `metrics.json`, `train.csv` and
-`config.yaml` (DESIGN.md §5). Reading never stops at one bad run: each problem becomes a warning
-and a line in `Collection.problems`, and the run keeps whatever could be read.
+`config.yaml` (DESIGN.md §5), and where the gap stage ran `gap.json`. Reading never stops at one bad
+run: each problem becomes a warning and a line in `Collection.problems`, and the run keeps whatever
+could be read. Besides one row per run: `draws`, one row per (run, twin draw) of the real metrics,
+and `gap`, one row per (run, twin factor) of its gap budget.
 """
 from __future__ import annotations
 
@@ -18,11 +20,15 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from pipeline.metrics import REAL_KEYS as DRAW_KEYS
+
 METRIC_KEYS = (
     "sr_sim", "sr_real", "acc_sim_cm", "acc_real_cm", "ecv_sim", "ecv_real",
     "nte_sim", "nte_real", "ote_rad", "ote_m", "er_final",
 )
 BREAKDOWN_KEYS = ("ecv_breakdown_sim", "ecv_breakdown_real")
+DRAW_COLUMNS = ("task", "action_space", "seed", "twin_seed", *DRAW_KEYS)
+GAP_COLUMNS = ("task", "action_space", "seed", "factor", "label", "sr_removed", "sr_alone", "sr_twin_gap", "sr_ideal_gap")
 CURVE_COLUMNS = ("iteration", "frames", "er_mean", "er_std", "success", "seconds")
 REQUIRED_CURVE_COLUMNS = ("frames", "er_mean")
 
@@ -56,11 +62,14 @@ class IncompleteRunWarning(UserWarning):
 
 @dataclass(frozen=True)
 class Collection:
-    """What the run folders held: `runs` (one row per run), `curves` (one row per PPO iteration)."""
+    """What the run folders held: `runs` (one row per run), `curves` (one row per PPO iteration),
+    `draws` (one row per run and twin draw), `gap` (one row per run and twin factor)."""
 
     runs: pd.DataFrame
     curves: pd.DataFrame
     problems: list[str] = field(default_factory=list)
+    draws: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=DRAW_COLUMNS))
+    gap: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=GAP_COLUMNS))
 
 
 def describe_space(name: str) -> dict:
@@ -126,6 +135,38 @@ def read_metrics(path: Path) -> tuple[dict, list[str]]:
             domain = key.rsplit("_", 1)[1]
             row.update({f"ecv_{domain}_{c}": _number(v) for c, v in breakdown.items()})
     return row, problems
+
+
+def read_draws(path: Path) -> list[dict]:
+    """metrics.json's `real_draws`: one row per twin draw (none for a run without them)."""
+    try:
+        draws = json.loads(path.read_text()).get("real_draws") if path.is_file() else None
+    except (OSError, ValueError, AttributeError):
+        return []  # read_metrics reports the file
+    if not isinstance(draws, dict):
+        return []
+    return [{"twin_seed": seed, **{k: _number(values.get(k)) for k in DRAW_KEYS}}
+            for seed, values in draws.items() if isinstance(values, dict)]
+
+
+def read_gap(path: Path) -> tuple[list[dict], list[str]]:
+    """gap.json's budget: one row per twin factor (none where the gap stage did not run or the seed
+    was not chosen for the robot)."""
+    if not path.is_file():
+        return [], []
+    try:
+        gap = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        return [], [f"{path}: unreadable ({error})"]
+    if not isinstance(gap, dict) or not gap.get("selected"):
+        return [], []
+    factors = gap.get("factors")
+    if not isinstance(factors, dict):
+        return [], [f"{path}: no factors"]
+    totals = {k: _number(gap.get(k)) for k in ("sr_twin_gap", "sr_ideal_gap")}
+    return [{"factor": name, "label": values.get("label", name), "sr_removed": _number(values.get("sr_removed")),
+             "sr_alone": _number(values.get("sr_alone")), **totals}
+            for name, values in factors.items() if isinstance(values, dict)], []
 
 
 def read_config(path: Path) -> tuple[dict, list[str]]:
@@ -244,7 +285,7 @@ def as_roots(roots) -> list[Path]:
 
 def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_space")) -> Collection:
     """Read every run folder under `roots`; mark the evaluated policies (`evaluated` column)."""
-    rows, curves, problems = [], [], []
+    rows, curves, problems, draws, gaps = [], [], [], [], []
     seen: dict[tuple, str] = {}
     for root in as_roots(roots):
         if not root.is_dir():
@@ -265,6 +306,11 @@ def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_sp
                 problems.append(f"{run_dir}: skipped (no usable metrics.json)")
             else:
                 rows.append(row)
+                identity = {k: row[k] for k in ("task", "action_space", "seed")}
+                draws += [identity | draw for draw in read_draws(run_dir / "metrics.json")]
+                gap, gap_problems = read_gap(run_dir / "gap.json")
+                gaps += [identity | factor for factor in gap]
+                problems += gap_problems
             if curve is not None:
                 curves.append(curve)
     for problem in problems:
@@ -274,7 +320,8 @@ def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_sp
     runs["evaluated"] = select_evaluated(runs, k=k, by=by)
     curve_table = pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(
         columns=["task", "action_space", "seed", *CURVE_COLUMNS])
-    return Collection(runs=runs, curves=curve_table, problems=problems)
+    return Collection(runs=runs, curves=curve_table, problems=problems,
+                      draws=pd.DataFrame(draws, columns=DRAW_COLUMNS), gap=pd.DataFrame(gaps, columns=GAP_COLUMNS))
 
 
 def _run_columns(rows: list[dict]) -> list[str]:

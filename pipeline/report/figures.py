@@ -175,9 +175,38 @@ def plot_robustness(runs: pd.DataFrame):
     return fig
 
 
+def plot_gap_budget(gap: pd.DataFrame, task: str):
+    """Success lost per twin factor and action space (tables.gap_table): removing it from the twin
+    (left) and adding it alone to the ideal twin (right), percentage points."""
+    in_task = gap[gap["task"] == task] if gap is not None and len(gap) else None
+    if in_task is None or in_task.empty:
+        return None
+    factors = list(dict.fromkeys(in_task["factor"]))
+    labels = dict(zip(in_task["factor"], in_task["factor_label"]))
+    spaces = sorted(set(in_task["action_space"]), key=space_sort_key)
+    fig, axes = plt.subplots(1, 2, figsize=(2.0 + 1.8 * len(factors), max(3.2, 1.8 + 0.45 * len(spaces))), sharey=True)
+    for ax, (key, title) in zip(axes, [("removed", "SR gained by removing it from the twin"),
+                                       ("alone", "SR lost by adding it alone to the ideal twin")]):
+        grid = in_task.pivot(index="action_space", columns="factor", values=key).reindex(index=spaces, columns=factors)
+        grid.index = [space_label(s) for s in grid.index]
+        grid.columns = [labels[f] for f in grid.columns]
+        sns.heatmap(grid, ax=ax, annot=True, fmt=".0f", cmap="RdBu_r", center=0, vmin=-50, vmax=50, cbar=False,
+                    linewidths=0.5, annot_kws={"fontsize": "small"})
+        ax.set_title(f"{title} [pp]", fontsize="medium")
+        ax.set_xlabel("")
+        ax.tick_params(axis="x", labelrotation=45)
+        for tick in ax.get_xticklabels():
+            tick.set_horizontalalignment("right")
+    axes[0].set_ylabel("action space")
+    fig.suptitle(f"{task}: the sim-to-real gap budget per twin factor")
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(runs: pd.DataFrame, curves: pd.DataFrame, robustness_runs: pd.DataFrame | None,
-                  out_dir: Path) -> tuple[list[Path], list[str]]:
-    """All figures into out_dir/figures; returns the files written and notes on the ones not drawn."""
+                  out_dir: Path, gap: pd.DataFrame | None = None) -> tuple[list[Path], list[str]]:
+    """All figures into out_dir/figures; returns the files written and notes on the ones not drawn.
+    `gap`: tables.gap_table, for the gap budget figures."""
     figure_dir = out_dir / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
     resampled = resample_curves(curves)
@@ -190,6 +219,8 @@ def write_figures(runs: pd.DataFrame, curves: pd.DataFrame, robustness_runs: pd.
         planned[f"{nte}_vs_sr_real.png"] = lambda n=nte: plot_nte_vs_sr(runs, n)
     has_robustness = robustness_runs is not None and not robustness_runs.empty
     planned["robustness_velocity_limit.png"] = lambda: plot_robustness(robustness_runs) if has_robustness else None
+    for task in tasks:
+        planned[f"gap_budget_{task}.png"] = lambda t=task: plot_gap_budget(gap, t)
 
     written, notes = [], []
     for name, draw in planned.items():

@@ -1,7 +1,9 @@
 """The paper's table `tab:sim2real` from our runs, the paper's numbers beside ours.
 
 Cells are mean ± std over the evaluated policies (the best 3 of 5 seeds by `er_final`), the sim
-columns over the same policies as the real ones, in the paper's units (SR and ECV in percent).
+columns over the same policies as the real ones, in the paper's units (SR and ECV in percent). A real
+column's cell, where the runs were evaluated on several twin draws, is the mean over seeds and draws
+± the std over every (seed, draw) pair, so its spread shows both.
 The best value of each column is bold: the highest SR, the lowest ACC, ECV and OTE, compared as
 printed, so ties are all bold as in the paper.
 """
@@ -14,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.report.collect import (
-    SPACE_ORDER, TASKS, describe_space, space_label, space_sort_key, task_sort_key,
+    DRAW_KEYS, SPACE_ORDER, TASKS, describe_space, space_label, space_sort_key, task_sort_key,
 )
 
 PAPER_TABLE = Path(__file__).parent / "reference" / "paper_table.csv"
@@ -69,10 +71,28 @@ def _best_mask(values: pd.Series, column: Column) -> pd.Series:
     return shown == target
 
 
-def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1) -> pd.DataFrame:
+def cell_values(chosen: pd.DataFrame, metric: str, draws: pd.DataFrame | None) -> tuple[float, list[float], int]:
+    """(mean, the values the std is taken over, number of seeds with a value) of one cell: per seed its
+    value; for a real metric of a run with twin draws, its per-draw values (the seed's value is their mean)."""
+    per_seed, spread = [], []
+    for _, run in chosen.iterrows():
+        if math.isnan(run[metric]):
+            continue
+        per_seed.append(run[metric])
+        mine = None
+        if draws is not None and metric in DRAW_KEYS and len(draws):
+            mine = draws[(draws["task"] == run["task"]) & (draws["action_space"] == run["action_space"])
+                         & (draws["seed"] == run["seed"])][metric].dropna()
+        spread += list(mine) if mine is not None and len(mine) else [run[metric]]
+    mean = sum(per_seed) / len(per_seed) if per_seed else math.nan
+    return mean, spread, len(per_seed)
+
+
+def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1, draws: pd.DataFrame | None = None) -> pd.DataFrame:
     """Long table, one row per (task, action space, column): ours, the paper's, and which is best.
 
     Tasks are those with runs; spaces are the paper's 13 plus any others we ran, in the paper's order.
+    `draws` (collect's per-draw table) widens the real columns' std to seeds and twin draws.
     """
     rows = []
     evaluated = runs[runs["evaluated"]] if not runs.empty else runs
@@ -84,7 +104,8 @@ def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1) -> pd.Da
             chosen = evaluated[(evaluated["task"] == task) & (evaluated["action_space"] == space)]
             reference = paper[(paper["task"] == task) & (paper["action_space"] == space)]
             for column in columns_for(task):
-                values = chosen[column.metric].dropna() * column.scale
+                mean, spread, n = cell_values(chosen, column.metric, draws)
+                spread = pd.Series(spread, dtype=float) * column.scale
                 rows.append({
                     "task": task,
                     "action_space": space,
@@ -94,15 +115,16 @@ def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1) -> pd.Da
                     "unit": column.unit,
                     "n_runs": len(trained),
                     "n_evaluated": len(chosen),
-                    "n": len(values),
-                    "mean": values.mean() if len(values) else math.nan,
-                    "std": values.std(ddof=ddof) if len(values) > ddof else math.nan,
+                    "n": n,
+                    "n_values": len(spread),
+                    "mean": mean * column.scale,
+                    "std": spread.std(ddof=ddof) if len(spread) > ddof else math.nan,
                     "paper_mean": _paper_value(reference, column.key, "mean"),
                     "paper_std": _paper_value(reference, column.key, "std"),
                 })
     table = pd.DataFrame(rows, columns=[
         "task", "action_space", "label", "column", "header", "unit", "n_runs", "n_evaluated",
-        "n", "mean", "std", "paper_mean", "paper_std"])
+        "n", "n_values", "mean", "std", "paper_mean", "paper_std"])
     return _mark_best(table)
 
 
@@ -160,7 +182,8 @@ def to_markdown(table: pd.DataFrame, notes: list[str] = ()) -> str:
         "Ours: mean ± std over the evaluated policies (best 3 seeds by final simulated reward); "
         "**bold** is the best of each column (highest SR, lowest ACC/ECV/OTE). "
         "SR and ECV in percent, ACC (real robot) in cm, OTE in rad; ECV is the simulated one. "
-        "`n` is evaluated/trained runs.",
+        "`n` is evaluated/trained runs. Real columns of runs evaluated on several twin draws: the mean "
+        "over seeds and draws ± the std over every (seed, draw) pair.",
         "",
     ]
     if table.empty:
@@ -265,4 +288,80 @@ def write_tables(table: pd.DataFrame, out_dir: Path, notes: list[str] = ()) -> d
     paths["table_md"].write_text(to_markdown(table, notes))
     paths["table_tex"].write_text(to_latex(table))
     table.to_csv(paths["table_csv"], index=False)
+    return paths
+
+
+# --- the gap budget ------------------------------------------------------------------------------
+
+GAP_TOTALS = (("sr_ideal_gap", "sim - ideal twin"), ("sr_twin_gap", "ideal twin - twin"))
+
+
+def gap_table(gap: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """Success lost per (task, action space, factor) in percentage points, mean over the evaluated
+    seeds that have a gap budget: `removed` (SR gained by removing it from the twin) and `alone` (SR
+    lost by adding it alone to the ideal twin), with the totals and the seeds averaged."""
+    columns = ["task", "action_space", "label", "factor", "factor_label", "n", "removed", "alone", *(k for k, _ in GAP_TOTALS)]
+    if gap.empty:
+        return pd.DataFrame(columns=columns)
+    evaluated = runs[runs["evaluated"]][["task", "action_space", "seed"]] if len(runs) else runs
+    rows = gap.merge(evaluated, on=["task", "action_space", "seed"])
+    if rows.empty:
+        return pd.DataFrame(columns=columns)
+    order = list(dict.fromkeys(rows["factor"]))  # as pipeline.real.twin.FACTORS lists them
+    table = rows.groupby(["task", "action_space", "factor"], sort=False).agg(
+        factor_label=("label", "first"), n=("seed", "nunique"), removed=("sr_removed", "mean"), alone=("sr_alone", "mean"),
+        **{k: (k, "mean") for k, _ in GAP_TOTALS}).reset_index()
+    for key in ("removed", "alone", *(k for k, _ in GAP_TOTALS)):
+        table[key] *= 100.0
+    table["label"] = table["action_space"].map(space_label)
+    table = table.assign(_t=table["task"].map(task_sort_key), _s=table["action_space"].map(space_sort_key),
+                         _f=table["factor"].map(order.index))
+    return table.sort_values(["_t", "_s", "_f"]).drop(columns=["_t", "_s", "_f"])[columns].reset_index(drop=True)
+
+
+def gap_markdown(table: pd.DataFrame) -> str:
+    """One Markdown table per task: per space, each factor's `removed / alone` in percentage points."""
+    lines = [
+        "# The sim-to-real gap budget",
+        "",
+        "Success (percentage points) each twin factor costs, mean over the evaluated seeds with a gap "
+        "budget (`python -m pipeline.stages.gap`): **removed** = SR of the twin without the factor minus "
+        "SR of the twin; **alone** = SR of the ideal twin (every factor off) minus SR of the ideal twin "
+        "with only this factor. Positive: the factor costs success. `sim - ideal twin` is what the twin's "
+        "own structure costs (1 kHz controller, gravity from the nominal model); `ideal twin - twin` is "
+        "what the factors cost together, interactions included. Factors: pipeline/real/twin.py, "
+        "docs/real_robot.md.",
+        "",
+    ]
+    if table.empty:
+        return "\n".join(lines + ["No run has a gap budget: run the gap stage (stages=[...,gap]).", ""])
+    for task, in_task in table.groupby("task", sort=False):
+        factors = list(dict.fromkeys(in_task["factor"]))
+        labels = dict(zip(in_task["factor"], in_task["factor_label"]))
+        lines += [f"## {TASK_TITLES.get(task, task)}", "",
+                  "| Action space | n | " + " | ".join(h for _, h in GAP_TOTALS) + " | "
+                  + " | ".join(f"{labels[f]} (removed / alone)" for f in factors) + " |",
+                  "|---|---|" + "---|" * (len(GAP_TOTALS) + len(factors))]
+        for _, cells in in_task.groupby("action_space", sort=False):
+            first = cells.iloc[0]
+            by_factor = cells.set_index("factor")
+            parts = [first["label"], str(int(first["n"]))]
+            parts += [_pp(first[k]) for k, _ in GAP_TOTALS]
+            parts += [f"{_pp(by_factor.at[f, 'removed'])} / {_pp(by_factor.at[f, 'alone'])}" if f in by_factor.index else "–"
+                      for f in factors]
+            lines.append("| " + " | ".join(parts) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _pp(value: float) -> str:
+    return "–" if value is None or math.isnan(value) else f"{value:+.0f}"
+
+
+def write_gap(table: pd.DataFrame, out_dir: Path) -> dict[str, Path]:
+    """gap.md and gap.csv into out_dir."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"gap_md": out_dir / "gap.md", "gap_csv": out_dir / "gap.csv"}
+    paths["gap_md"].write_text(gap_markdown(table))
+    table.to_csv(paths["gap_csv"], index=False)
     return paths

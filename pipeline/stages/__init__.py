@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import importlib
 
-ORDER = ("train", "eval_sim", "eval_real", "replay", "metrics")
+ORDER = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
 #: The files each stage writes into the run folder.
 OUTPUTS = {
     "train": ("checkpoint.pt", "train.csv"),
     "eval_sim": ("eval_sim.parquet",),
     "eval_real": ("eval_real.parquet", "selection.json"),
     "replay": ("replay.parquet",),
+    "gap": ("gap.csv", "gap.json"),
     "metrics": ("metrics.json",),
 }
 #: The files each stage reads from the run folder (an earlier stage's outputs). metrics reads
@@ -20,6 +21,7 @@ INPUTS = {
     "eval_sim": ("checkpoint.pt",),
     "eval_real": ("checkpoint.pt",),  # on the twin; real.backend=log reads real.log_path instead
     "replay": ("eval_real.parquet",),
+    "gap": ("checkpoint.pt",),  # the twin only: its factors are what it varies
     "metrics": (),
 }
 METRICS_SOURCES = ("train.csv", "eval_sim.parquet", "eval_real.parquet")

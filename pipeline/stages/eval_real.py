@@ -1,7 +1,8 @@
 """Stage `eval_real`: the policy on the real robot -> eval_real.parquet (and selection.json).
 
-real.backend=twin runs the paper's protocol on the twin; real.backend=log takes trajectories that a
-physical robot recorded (any stack, the trajectory schema) from real.log_path. With
+real.backend=twin runs the paper's protocol on every twin draw (real.twin.seeds), one table with the
+draw's seed in column `twin_seed` and episode ids numbered on across draws; real.backend=log takes
+trajectories that a physical robot recorded (any stack, the trajectory schema) from real.log_path. With
 real.select_top_k set (the paper's sweep: 3), only the best k of real.select_seeds by final training
 reward are evaluated; the others get an empty table, so their real metrics are null.
 """
@@ -17,15 +18,16 @@ from pipeline.config import Config
 from pipeline.envs.factory import make_action_space, make_twin_env
 from pipeline.errors import UserError
 from pipeline.evaluation import evaluate, load_policy
-from pipeline.trajectories import read_trajectories, required_columns, write_trajectories
+from pipeline.real.twin import TwinParams
+from pipeline.trajectories import TWIN_SEED, read_trajectories, required_columns, write_trajectories
 from pipeline.video import maybe_record_video
 
 OUTPUT, SELECTION = "eval_real.parquet", "selection.json"
 
 
-def selection(cfg: Config, run_dir: Path) -> dict:
-    """Whether this seed is among the best real.select_top_k of its siblings by final reward."""
-    k = cfg.real.select_top_k
+def selection(cfg: Config, run_dir: Path, k: int | None = None) -> dict:
+    """Whether this seed is among the best k (default real.select_top_k) of its siblings by final reward."""
+    k = cfg.real.select_top_k if k is None else k
     if k is None:
         return {"selected": True, "top_k": None}
     rewards = {}
@@ -40,6 +42,18 @@ def selection(cfg: Config, run_dir: Path) -> dict:
     return {"selected": cfg.seed in best, "top_k": k, "best_seeds": best, "er_final_by_seed": rewards}
 
 
+def evaluate_twins(cfg: Config, policy, draws: list) -> pd.DataFrame:
+    """The paper's protocol on each twin of `draws` (TwinParams), the same starts and sensor noise on
+    each: one table, `twin_seed` naming the draw, episode ids unique over the draws."""
+    tables = []
+    for i, params in enumerate(draws):
+        env = make_twin_env(cfg, min(cfg.eval.n_envs, cfg.eval.episodes), seed=cfg.seed + 3, params=params)
+        table = evaluate(cfg, env, policy)
+        env.close()
+        tables.append(table.assign(episode=table["episode"] + i * cfg.eval.episodes, **{TWIN_SEED: params.seed}))
+    return pd.concat(tables, ignore_index=True)
+
+
 def run(cfg: Config, run_dir: Path, tracker) -> None:
     chosen = selection(cfg, run_dir)
     (run_dir / SELECTION).write_text(json.dumps(chosen, indent=2))
@@ -48,10 +62,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     elif cfg.real.backend == "log":
         table = read_trajectories(cfg.real.log_path, task=cfg.task.name, action_dim=make_action_space(cfg).dim, finite=True)
     else:
-        policy = load_policy(cfg, run_dir)
-        env = make_twin_env(cfg, min(cfg.eval.n_envs, cfg.eval.episodes), seed=cfg.seed + 3)
-        table = evaluate(cfg, env, policy)
-        env.close()
+        table = evaluate_twins(cfg, load_policy(cfg, run_dir), TwinParams.draws(dict(cfg.real.twin)))
     write_trajectories(table, run_dir / OUTPUT)
     if len(table):
         maybe_record_video(cfg, table, run_dir, "real", tracker)

@@ -85,7 +85,7 @@ def test_fresh_clone_knows_the_whole_study(tmp_path):
     # (treeverse/dvc#9021); on a fresh clone every stage must run, which --force lists.
     dry = dvc(["repro", "--dry", "--force"], root)
     ran = [line for line in dry.splitlines() if line.startswith("Running stage")]
-    assert len(ran) == 5 * runs + 1, dry[-2000:]
+    assert len(ran) == 6 * runs + 1, dry[-2000:]  # train, eval_sim, eval_real, replay, gap, metrics per run; report
     assert not (root / "outputs").exists()  # a dry run writes nothing
 
 
@@ -106,12 +106,16 @@ def test_repro_runs_every_stage(project):
     root, log = project
     for seed in range(5):
         run = root / "outputs" / "runs" / "reach" / "jv" / f"seed{seed}"
-        for name in ("checkpoint.pt", "train.csv", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "metrics.json"):
+        for name in ("checkpoint.pt", "train.csv", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "metrics.json",
+                     "gap.csv", "gap.json"):
             assert (run / name).is_file(), (run / name, log[-3000:])
     assert (root / "outputs" / "report" / "table.md").is_file()
     # The best 3 of 5 went to the real robot: exactly 3 seeds have real metrics.
     real = [json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "metrics.json").read_text())["sr_real"] for s in range(5)]
     assert sum(v is not None for v in real) == 3, real
+    # The gap budget for the best of them (study.gap_top_k = 1).
+    gaps = [json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "gap.json").read_text())["selected"] for s in range(5)]
+    assert sum(gaps) == 1, gaps
     # Nothing of the run lands in git: outputs/ is ignored, so DVC adds no .gitignore of its own.
     status = git(["status", "--porcelain", "--untracked-files=all"], root).splitlines()
     added = {f"?? {name}" for name in working_edits()}
@@ -127,9 +131,9 @@ def test_repro_reruns_only_what_changed(project):
     (root / "params.yaml").write_text(yaml.safe_dump(params))
     # A dry run names the stages the parameter feeds (the later ones see changed inputs only once
     # those stages have run); the repro then runs them and what depends on their outputs.
-    assert _ran(dvc(["repro", "--dry"], root)) == {"eval_real"}
+    assert _ran(dvc(["repro", "--dry"], root)) == {"eval_real", "gap"}
     changed = dvc(["repro"], root)
-    assert _ran(changed) == {"eval_real", "replay", "metrics", "report"}, changed[-3000:]
+    assert _ran(changed) == {"eval_real", "gap", "replay", "metrics", "report"}, changed[-3000:]
 
 
 def _ran(log: str) -> set[str]:

@@ -54,9 +54,14 @@ def test_twin_is_seeded_and_deterministic(twin_run, tmp_path):
     first = pd.read_parquet(run_dir / "eval_real.parquet")
     again = _eval_real_elsewhere(twin_run, tmp_path / "again")
     pd.testing.assert_frame_equal(first, again)
+    # Every draw of real.twin.seeds, the same episodes on each; one draw alone is that draw.
+    seeds = list(load_config(["tracking=none"]).real.twin["seeds"])
+    assert list(first["twin_seed"].unique()) == seeds and len(seeds) >= 3
+    per_draw = [first[first["twin_seed"] == seed].reset_index(drop=True) for seed in seeds]
+    alone = _eval_real_elsewhere(twin_run, tmp_path / "alone", f"real.twin.seeds=[{seeds[1]}]")
+    pd.testing.assert_frame_equal(alone, per_draw[1].assign(episode=per_draw[1]["episode"] - per_draw[1]["episode"].min()))
     # The seed matters: another draw of the dynamics errors gives another trajectory.
-    reseeded = _eval_real_elsewhere(twin_run, tmp_path / "reseeded", "real.twin.seed=99")
-    assert np.abs(reseeded[Q].to_numpy() - first[Q].to_numpy()).max() > 1e-4
+    assert np.abs(per_draw[1][Q].to_numpy() - per_draw[0][Q].to_numpy()).max() > 1e-4
 
 
 def _open_loop(env, actions, start):
@@ -104,6 +109,50 @@ def test_twin_dynamics_differ_from_training_sim():
         env.close()
 
 
+def test_metrics_keep_each_draw_and_their_mean(twin_run):
+    _, run_dir = twin_run
+    result = json.loads((run_dir / "metrics.json").read_text())
+    draws = result["real_draws"]
+    assert list(draws) == [str(s) for s in load_config(["tracking=none"]).real.twin["seeds"]]
+    for key in ("sr_real", "ecv_real", "nte_real", "ote_rad"):
+        values = [d[key] for d in draws.values()]
+        assert result[key] == pytest.approx(np.mean(values)), key
+        assert result[f"{key}_std"] == pytest.approx(np.std(values, ddof=1)), key
+
+
+def test_gap_stage_on_a_tiny_run(twin_run):
+    from pipeline.real.twin import factors_for
+    from pipeline.stages.metrics import key
+
+    root, run_dir = twin_run
+    run_stages(compose_config(_overrides(root)), ["gap"])
+    table = pd.read_csv(run_dir / "gap.csv")
+    result = json.loads((run_dir / "gap.json").read_text())
+    factors = [f.name for f in factors_for("reach")]
+    seeds = result["draws"]
+    expected = ["twin", *(f"without_{f}" for f in factors), "ideal", *(f"only_{f}" for f in factors)]
+    assert list(dict.fromkeys(table["variant"])) == expected == list(result["variants"])
+    assert len(table) == len(expected) * len(seeds)
+    assert set(result["factors"]) == set(factors)
+    for budget in result["factors"].values():
+        assert set(budget) == {"label", "sr_removed", "sr_alone"}
+    assert result["evaluations"] == table["evaluated_as"].nunique() < len(table)  # equal twins ran once
+    # The configured twin is eval_real's protocol: the same numbers, draw by draw.
+    draws = json.loads((run_dir / "metrics.json").read_text())["real_draws"]
+    twin = table[table["variant"] == "twin"].set_index("twin_seed")
+    for seed in seeds:
+        for metric in ("sr", "ecv", "nte", "acc_all_cm"):
+            assert twin.at[seed, metric] == pytest.approx(draws[str(seed)][key(metric, "real")]), metric
+    # A seed not among the best real.gap_top_k gets an empty budget (seed 1 ties seed 0, the lower wins).
+    other = run_dir.parent / "seed1"
+    other.mkdir()
+    for name in ("checkpoint.pt", "train.csv"):
+        shutil.copy(run_dir / name, other / name)
+    run_stages(compose_config(_overrides(root, "seed=1", "real.gap_top_k=1", "real.select_seeds=[0,1]")), ["gap"])
+    assert json.loads((other / "gap.json").read_text()) == {"selected": False}
+    assert pd.read_csv(other / "gap.csv").empty
+
+
 def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
     _, run_dir = twin_run
     twin_metrics = json.loads((run_dir / "metrics.json").read_text())
@@ -131,6 +180,17 @@ def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
                ["eval_real", "replay", "metrics"])
     other = json.loads((tmp_path / "shifted").joinpath(*RUN, "metrics.json").read_text())
     assert abs(other["ote_rad"] - metrics["ote_rad"]) > 1e-3
+
+    # A recording as a robot's stack writes it has no twin draws: one table, its own metrics.
+    seed = next(iter(twin_metrics["real_draws"]))
+    plain = pd.read_parquet(run_dir / "eval_real.parquet")
+    plain[plain["twin_seed"] == int(seed)].drop(columns="twin_seed").to_parquet(recorded)
+    run_stages(compose_config(_overrides(tmp_path / "plain", "real=log", f"real.log_path={recorded}")),
+               ["eval_real", "replay", "metrics"])
+    single = json.loads((tmp_path / "plain").joinpath(*RUN, "metrics.json").read_text())
+    assert "real_draws" not in single and "sr_real_std" not in single
+    for key in ("sr_real", "ecv_real", "nte_real", "ote_rad", "acc_real_all_cm"):
+        assert single[key] == pytest.approx(twin_metrics["real_draws"][seed][key]), key
 
 
 def test_a_partial_twin_reset_keeps_the_other_worlds_measurement():

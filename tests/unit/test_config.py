@@ -126,7 +126,7 @@ def test_velocity_fraction_of_exactly_one_is_valid():
     ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
     ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
     ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
-    ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, metrics"),
+    ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, gap, metrics"),
     ("action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
     ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
     ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),

@@ -389,3 +389,52 @@ def test_no_runs_at_all(tmp_path):
     assert result["n_runs"] == 0 and result["figures"] == []
     assert set(result["claims"].values()) == {claims.INSUFFICIENT}
     assert "No runs were found" in (tmp_path / "out" / "table.md").read_text()
+
+
+# --- several twin draws and the gap budget -------------------------------------------------------
+
+def _with_draws(run: Path, draws: dict) -> None:
+    """Add `real_draws` (seed -> sr_real) to a run's metrics.json, sr_real their mean."""
+    metrics = json.loads((run / "metrics.json").read_text())
+    metrics["real_draws"] = {seed: {"sr_real": sr} for seed, sr in draws.items()}
+    metrics["sr_real"] = float(np.mean(list(draws.values())))
+    (run / "metrics.json").write_text(json.dumps(metrics))
+
+
+def test_real_columns_show_seeds_and_draws(tmp_path):
+    for seed, draws in enumerate([{"1": 0.2, "2": 0.4}, {"1": 0.6, "2": 0.8}]):
+        _with_draws(write_run(tmp_path, "reach", "jv", seed, {"er_final": 1.0, "sr_sim": 1.0}), draws)
+    found = collect.collect(tmp_path)
+    assert len(found.draws) == 4 and set(found.draws["twin_seed"]) == {"1", "2"}
+    cell = tables.build_table(found.runs, tables.load_paper_table(), draws=found.draws).set_index(["task", "action_space", "column"])
+    sr_real = cell.loc[("reach", "jv", "sr_real")]
+    assert sr_real["mean"] == pytest.approx(50.0)  # the mean over seeds of their means over draws
+    assert sr_real["std"] == pytest.approx(np.std([20, 40, 60, 80], ddof=1))  # over every (seed, draw) pair
+    assert sr_real["n"] == 2 and sr_real["n_values"] == 4
+    without = tables.build_table(found.runs, tables.load_paper_table()).set_index(["task", "action_space", "column"])
+    assert without.loc[("reach", "jv", "sr_real"), "std"] == pytest.approx(np.std([30, 70], ddof=1))  # seeds only
+
+
+def _gap_json(run: Path, budget: dict, selected: bool = True) -> None:
+    factors = {name: {"label": name.replace("_", " "), "sr_removed": removed, "sr_alone": alone}
+               for name, (removed, alone) in budget.items()}
+    (run / "gap.json").write_text(json.dumps({"selected": selected, "factors": factors, "sr_twin_gap": 0.3, "sr_ideal_gap": 0.0}
+                                             if selected else {"selected": False}))
+
+
+def test_gap_budget_table_and_figure(tmp_path):
+    budget = {"low_pass": (0.1, 0.0), "rate_limit": (0.3, 0.2), "delay": (0.0, 0.0)}
+    for seed in range(2):
+        _gap_json(write_run(tmp_path / "runs", "reach", "jv", seed, {"er_final": 1.0 + seed}), budget)
+    _gap_json(write_run(tmp_path / "runs", "reach", "mi_delta_jp", 0, {"er_final": 1.0}), {"low_pass": (0.5, 0.4)})
+    _gap_json(write_run(tmp_path / "runs", "reach", "cp", 0, {"er_final": 1.0}), {}, selected=False)
+    result = write_report(tmp_path / "runs", tmp_path / "out")
+    gap = pd.read_csv(tmp_path / "out" / "gap.csv")
+    jv = gap[gap["action_space"] == "jv"].set_index("factor")
+    assert list(jv.index) == list(budget) and set(jv["n"]) == {2}
+    assert jv.loc["rate_limit", "removed"] == pytest.approx(30.0) and jv.loc["rate_limit", "alone"] == pytest.approx(20.0)
+    assert set(gap["action_space"]) == {"jv", "mi_delta_jp"}  # cp's seed was not chosen for the robot
+    markdown = (tmp_path / "out" / "gap.md").read_text()
+    assert "| JV | 2 | +0 | +30 | +10 / +0 | +30 / +20 | +0 / +0 |" in markdown
+    assert "| MIΔJP | 1 | +0 | +30 | +50 / +40 | – | – |" in markdown
+    assert "gap_budget_reach.png" in {Path(p).name for p in result["figures"]}

@@ -643,3 +643,25 @@ def test_disabled_layer_passes_through_with_finite_difference_velocity():
     _, dq = layer(q0 + 1.0)
     np.testing.assert_allclose(dq[1], 0.0, atol=1e-12)
     np.testing.assert_allclose(dq[0], (q0[0] + 1.0 - last[0]) / dt, rtol=1e-15)
+
+
+def test_each_stage_can_be_switched_off_alone():
+    """The gap budget's low-pass and rate-limit factors: one stage off, the other as in the full layer."""
+    dt = 1e-3
+    rng = np.random.default_rng(3)
+    q0 = np.repeat(Q_DEFAULT[None], 2, axis=0)
+    targets = q0 + rng.uniform(-0.3, 0.3, (40, 2, 7))
+    filter_only, limiter_only = SafetyLayer(dt=dt, rate_limit=False), SafetyLayer(dt=dt, low_pass=False)
+    alone_filter, alone_limiter = LowPassFilter(5.0, dt), JointRateLimiter(dt)
+    for layer in (filter_only, limiter_only):
+        layer.reset(q0)
+    alone_filter.reset(q0)
+    alone_limiter.reset(q0)
+    last = q0
+    for target in targets:
+        q, dq = filter_only(target)
+        filtered = alone_filter(target)
+        np.testing.assert_array_equal(q, filtered)
+        np.testing.assert_allclose(dq, (filtered - last) / dt, rtol=1e-12)
+        last = filtered
+        np.testing.assert_array_equal(limiter_only(target)[0], alone_limiter(target)[0])
