@@ -2,7 +2,7 @@
 simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
 
     {"task", "action_space", "seed", "sr_sim", "frames_to_80", "seconds_to_80", "frames_to_95",
-     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "overrides", "commit"}
+     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads", "overrides", "commit"}
 
 sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
 paper's reset rule). The frames/seconds to 80% and 95% are read from train.csv: for reach the
@@ -52,9 +52,11 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
     return int(row["frames"]), round(float(row["seconds"]), 1)
 
 
-def measure(task: str, space: str, seed: int, root: Path, overrides: list[str]) -> dict:
+def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], threads: int | None = None) -> dict:
+    # The thread counts change the speed, not what is learned: they are a field of their own, not an override.
+    thread_overrides = [f"sim.n_threads={threads}", f"train.torch_threads={threads}"] if threads else []
     cfg = compose_config([f"task={task}", f"action_space={space}", f"seed={seed}", "stages=[train,eval_sim]",
-                          "tracking=none", "train.progress=none", f"paths.root={root}"] + overrides)
+                          "tracking=none", "train.progress=none", f"paths.root={root}"] + thread_overrides + overrides)
     run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
     log = pd.read_csv(run_dir / "train.csv")
     curve = "sr_grid" if task == "reach" else "success"
@@ -66,7 +68,8 @@ def measure(task: str, space: str, seed: int, root: Path, overrides: list[str]) 
         "frames_to_80": to_80[0], "seconds_to_80": to_80[1], "frames_to_95": to_95[0], "seconds_to_95": to_95[1],
         "curve": curve, "frames": int(log["frames"].iloc[-1]), "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
-        "precision": resolve_precision(str(cfg.train.precision)), "overrides": overrides, "commit": commit(),
+        "precision": resolve_precision(str(cfg.train.precision)), "threads": int(cfg.train.torch_threads),
+        "overrides": overrides, "commit": commit(),
     }
 
 
@@ -77,6 +80,8 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--root", default=None, help="paths.root of the runs, kept (default: a temporary folder)")
     parser.add_argument("--out", default=str(OUT), help="the JSON lines file to append to ('-': print only)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="sim.n_threads and train.torch_threads (default: the config's 2); 1 degrades gracefully on a busy machine")
     parser.add_argument("overrides", nargs="*", help="config overrides after '--', e.g. train.frames=500000")
     args = parser.parse_args()
     spaces = list(ACTION_SPACE_NAMES) if args.spaces == ["all"] else args.spaces
@@ -87,7 +92,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:
             for seed in args.seeds:
-                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides)
+                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides, args.threads)
                 print(json.dumps(row), flush=True)
                 if args.out != "-":
                     with open(args.out, "a") as f:

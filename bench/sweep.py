@@ -50,7 +50,7 @@ def main() -> None:
         print(json.dumps(reach), flush=True)
         from pipeline.compose import load_config
 
-        default_frames = load_config([]).train.frames
+        default_frames = load_config(["task=push"]).train.frames  # budgets are per task (conf/task/*.yaml)
         push = timed_multirun(["action_space=jv", "task=push", "seed=0", f"paths.root={root}", tracking,
                                f"train.frames={args.push_frames}"], 1, f"push_jv_1 at {args.push_frames} frames", args.jobs)
         print(json.dumps(push), flush=True)

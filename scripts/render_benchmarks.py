@@ -4,7 +4,6 @@
     python bench/env_throughput.py --spaces mi_delta_cp oi_delta_cp jv --sizes 256 1024 --repeat 4 \
         | tee docs/bench/env_throughput_repeats.jsonl
     python bench/per_world_models.py | tee docs/bench/per_world_models.jsonl
-    python bench/train_reach.py    | tee docs/bench/train_reach.jsonl
     python bench/eval.py           | tee docs/bench/eval.jsonl
     python bench/sweep.py          | tee docs/bench/sweep.jsonl
     python bench/learning.py ...   # appends to docs/bench/learning.jsonl itself
@@ -24,7 +23,6 @@ COMMANDS = {
     "env_throughput": "python bench/env_throughput.py",
     "env_throughput_repeats": "python bench/env_throughput.py --spaces mi_delta_cp oi_delta_cp jv --sizes 256 1024 --repeat 4",
     "per_world_models": "python bench/per_world_models.py",
-    "train_reach": "python bench/train_reach.py --spaces jv; python bench/train_reach.py --spaces oi_delta_jv mi_delta_jv jp cv --seeds 0",
     "eval": "python bench/eval.py",
     "sweep": "python bench/sweep.py",
     "learning": "python bench/learning.py --task reach --spaces all --seeds 0 1 2; python bench/learning.py --task push --spaces all --seeds 0",

@@ -21,8 +21,8 @@ rewards:
 ppo:
   n_envs: 128
   steps_per_env: 32         # frames per batch = n_envs * steps_per_env
-  epochs: 5                 # 5 x 4 minibatches: JP reached 0.9 on the grid in 0.8M frames, against 0.3 with 3 x 2
-  minibatches: 4            # (bench/learning.py, docs/bench/learning.jsonl)
+  epochs: 5                 # 5 x 4 minibatches: JP reached 80% on the grid after 0.70M frames; with 3 x 2 it had not
+  minibatches: 4            # within 1.5M (67% at the end); both rows in docs/bench/learning.jsonl (bench/learning.py)
   lr: 3.0e-4
   gamma: 0.98
   gae_lambda: 0.95
