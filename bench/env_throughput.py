@@ -13,6 +13,10 @@ the resting scene: its own work, and whatever more a moving, resetting arm costs
     python bench/env_throughput.py            # 13 spaces x 2 tasks x N in {1, 16, 64, 256, 1024}
     python bench/env_throughput.py --quick    # jv at N=64 on both tasks
     python bench/env_throughput.py --spaces mi_delta_cp --sizes 256 --repeat 5   # how much a point varies
+    python bench/env_throughput.py --gym --tasks reach --spaces jv   # one Gymnasium env (gymnasium.make), N=1
+
+With --gym the env is the single Gymnasium env of pipeline/gym (one world, the info dict with its
+constraint flags and distances, reset outside nothing: as a user's loop steps it), rows with "env": "gymnasium".
 
 The env and its bounds are timed in alternating segments of 0.3 s, so that all see the
 same machine: on a shared 2-core VM a rate drifts by 30% within seconds, while their ratio holds;
@@ -115,6 +119,32 @@ class RandomActions:
         self.env.vec_env.close()
 
 
+class GymnasiumSingle:
+    """One Gymnasium env (gymnasium.make, one world) stepped with uniform random actions, reset when an
+    episode ends, as a user's loop does."""
+
+    def __init__(self, task: str, space: str):
+        import gymnasium
+
+        import pipeline.gym  # noqa: F401  (registers the ids)
+
+        self.env = gymnasium.make(f"ActionSpaceStudy/Panda{task.capitalize()}-v0", action_space=space)
+        self.env.reset(seed=0)
+        self.actions = np.random.default_rng(0).uniform(-1, 1, (4096, self.env.action_space.shape[0])).astype(np.float32)
+        self.i = 0
+
+    def run(self, steps: int) -> None:
+        env, actions = self.env, self.actions
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(actions[self.i % len(actions)])
+            self.i += 1
+            if terminated or truncated:
+                env.reset()
+
+    def close(self) -> None:
+        self.env.close()
+
+
 def interleaved_rates(runners, n_envs: int, seconds: float, segment: float = 0.3) -> tuple[list[float], list[float]]:
     """Steps/s of each runner (objects with run(steps)) over alternating segments of about `segment`
     seconds each, `seconds` in all, and for each runner after the first the median over the rounds of
@@ -152,22 +182,25 @@ def main() -> None:
     parser.add_argument("--spaces", nargs="+", choices=ACTION_SPACE_NAMES, help="only these action spaces")
     parser.add_argument("--sizes", nargs="+", type=int, help="only these N")
     parser.add_argument("--repeat", type=int, default=1, help="measure each point this many times (adds a 'repeat' key)")
+    parser.add_argument("--gym", action="store_true", help="the single Gymnasium env (N=1) instead of the TorchRL env")
+    parser.add_argument("--tasks", nargs="+", choices=("reach", "push"), default=("reach", "push"))
     args = parser.parse_args()
     spaces = ["jv"] if args.quick else (args.spaces or list(ACTION_SPACE_NAMES))
-    sizes = [64] if args.quick else (args.sizes or [1, 16, 64, 256, 1024])
+    sizes = [1] if args.gym else [64] if args.quick else (args.sizes or [1, 16, 64, 256, 1024])
     torch.set_num_threads(1)
-    for task in ("reach", "push"):
+    for task in args.tasks:
         for n_envs in sizes:
             task_cfg = load_config([f"task={task}"])
             bound, batch_bound = PhysicsBound(task_cfg, n_envs), BatchBound(task_cfg, n_envs)
             for space in spaces:
-                env = RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
+                env = GymnasiumSingle(task, space) if args.gym else RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
                 for repeat in range(args.repeat):
                     (rate, bound_rate, batch_rate), (fraction, batch_fraction) = interleaved_rates(
                         [env, bound, batch_bound], n_envs, args.seconds)
                     row = {"task": task, "action_space": space, "n_envs": n_envs, "steps_per_s": round(rate),
                            "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3),
                            "batch_bound_steps_per_s": round(batch_rate), "fraction_of_batch_bound": round(batch_fraction, 3)}
+                    row |= {"env": "gymnasium"} if args.gym else {}
                     print(json.dumps(row | ({"repeat": repeat} if args.repeat > 1 else {})), flush=True)
                 env.close()
             bound.close(), batch_bound.close()

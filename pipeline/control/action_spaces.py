@@ -104,10 +104,19 @@ class BaseSpace:
     # Shared by every space: s(a) and the clip of the delta spaces.
     def scale(self, a: np.ndarray) -> np.ndarray:
         """s(a): [-1, 0] linearly onto [v_min, centre], [0, 1] onto [centre, v_max]."""
-        low, high = self.limits()
-        centre = self.centre()
+        centre, above, below = self._scale_parts()
         a = np.clip(a, -1.0, 1.0)
-        return centre + a * np.where(a >= 0, high - centre, centre - low)
+        return centre + a * np.where(a >= 0, above, below)
+
+    def _scale_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """centre, v_max - centre and centre - v_min, computed once: a space's limits are fixed at
+        construction, and at N = 1 (a single Gymnasium env) their five array operations a step count."""
+        parts = self.__dict__.get("_scale_parts_cache")
+        if parts is None:
+            low, high = self.limits()
+            centre = self.centre()
+            parts = self._scale_parts_cache = (centre, high - centre, centre - low)
+        return parts
 
     def unscale(self, v: np.ndarray) -> np.ndarray:
         """s^-1(v): the action whose target is v (v within the limits), e.g. the action that holds a pose."""

@@ -7,6 +7,9 @@ bit-identical; tests/unit/test_single_world.py holds each equal to its counterpa
 """
 from __future__ import annotations
 
+from itertools import repeat
+from operator import le, lt, sub, truediv
+
 import numpy as np
 
 from pipeline import metrics
@@ -23,56 +26,47 @@ class ConstraintFlags:
         self.dddq_max, self.dtau_max = np.asarray(limits.dddq_max, float).tolist(), np.asarray(limits.dtau_max, float).tolist()
         self.tau_bound = (np.asarray(limits.tau_max) * metrics.TORQUE_LIMIT_FRACTION).tolist()
         self.n_joints = len(self.q_min)
-        if set(CONSTRAINTS) != {"joint_position", "joint_velocity", "joint_acceleration", "joint_jerk", "torque", "torque_rate"}:
+        self._bounds: dict[int, dict] = {}
+        if CONSTRAINTS != ("joint_position", "joint_velocity", "joint_acceleration", "joint_jerk", "torque", "torque_rate"):
             raise RuntimeError(f"limits.CONSTRAINTS {CONSTRAINTS} changed: update ConstraintFlags with metrics")
 
     def __call__(self, q, dq, tau, dt, history=None, fresh=None):
         if np.shape(q)[0] != 1 or np.asarray(q).dtype != np.float64:
             return metrics.constraint_violations(q, dq, tau, dt, limits=self.limits, history=history, fresh=fresh)
         dt = float(dt)
-        qs, dqs, taus = q[0].tolist(), dq[0].tolist(), tau[0].tolist()  # T ticks of 7 joints each
-        j = self.n_joints
-        t = len(qs)
+        j, t = self.n_joints, q.shape[1]
+        bound = self._bounds.get(t) or self._repeat_bounds(t)
+        qs, dqs, taus = q.ravel().tolist(), dq.ravel().tolist(), tau.ravel().tolist()  # tick-major, 7 joints a tick
         if history is None:
-            dq_ext, tau_ext, ticks = [[0.0] * j, [0.0] * j], [[0.0] * j], 0
+            dq_ext, tau_ext, ticks = [0.0] * (2 * j) + dqs, [0.0] * j + taus, 0
         else:
-            dq_ext, tau_ext, ticks = history["dq"][0].tolist(), history["tau"][0].tolist(), int(history["ticks"][0])
+            dq_ext, tau_ext = history["dq"].ravel().tolist() + dqs, history["tau"].ravel().tolist() + taus
+            ticks = int(history["ticks"][0])
         if fresh is not None and fresh[0]:
             ticks = 0
-        dq_ext += dqs
-        tau_ext += taus
-        # As in metrics: "not within" so that NaN counts as a violation; tick k has k + ticks real
-        # predecessors (a first difference needs one, a second two). Plain loops: a violation-free step
-        # (the common case) reads every value once.
-        position = velocity = torque = acceleration = jerk = rate = False
-        for row in qs:
-            for v, lo, hi in zip(row, self.q_min, self.q_max):
-                if not (lo <= v <= hi):
-                    position = True
-        for row in dqs:
-            for v, bound in zip(row, self.dq_max):
-                if not (abs(v) <= bound):
-                    velocity = True
-        for row in taus:
-            for v, bound in zip(row, self.tau_bound):
-                if not (abs(v) < bound):
-                    torque = True
-        dt2 = dt * dt
-        for k in range(len(qs)):
-            if k + ticks < 1:
-                continue
-            for now, last, amax in zip(dq_ext[k + 2], dq_ext[k + 1], self.ddq_max):
-                if not (abs((now - last) / dt) <= amax):
-                    acceleration = True
-            for now, last, rmax in zip(tau_ext[k + 1], tau_ext[k], self.dtau_max):
-                if not (abs((now - last) / dt) <= rmax):
-                    rate = True
-            if k + ticks >= 2:
-                for now, last, before, jmax in zip(dq_ext[k + 2], dq_ext[k + 1], dq_ext[k], self.dddq_max):
-                    if not (abs(((now - last) - (last - before)) / dt2) <= jmax):
-                        jerk = True
-        values = {"joint_position": position, "joint_velocity": velocity, "joint_acceleration": acceleration,
-                  "joint_jerk": jerk, "torque": torque, "torque_rate": rate}
-        flags = {name: np.array([values[name]]) for name in CONSTRAINTS}
-        new_history = {"dq": np.array([dq_ext[-2:]]), "tau": np.array([tau_ext[-1:]]), "ticks": np.array([min(ticks + t, 2)], dtype=np.int64)}
-        return flags, new_history
+        # As in metrics: "not within" so that NaN counts as a violation (a comparison with NaN is False);
+        # tick k has k + ticks real predecessors, a first difference needs one, a second two. The rows of
+        # dq_ext are ticks -2, -1, 0, ..., t-1 of this step; map() over flat lists keeps the loops in C.
+        flags = [not (all(map(le, bound["q_min"], qs)) and all(map(le, qs, bound["q_max"]))),
+                 not all(map(le, map(abs, dqs), bound["dq_max"]))]
+        first = max(0, 1 - ticks)  # the first tick with a real predecessor
+        now, last = dq_ext[j * (first + 2):], dq_ext[j * (first + 1): j * (t + 1)]
+        d1 = list(map(sub, now, last))
+        flags.append(not all(map(le, map(abs, map(truediv, d1, repeat(dt))), bound["ddq_max"])))
+        second = max(0, 2 - ticks) - first  # rows of d1 without a second real predecessor
+        before = dq_ext[j * (first + second): j * t]
+        d2 = map(sub, d1[j * second:], map(sub, last[j * second:], before))
+        flags.append(not all(map(le, map(abs, map(truediv, d2, repeat(dt * dt))), bound["dddq_max"])))
+        flags.append(not all(map(lt, map(abs, taus), bound["tau"])))
+        dtau = map(sub, tau_ext[j * (first + 1):], tau_ext[j * first: j * t])
+        flags.append(not all(map(le, map(abs, map(truediv, dtau, repeat(dt))), bound["dtau_max"])))
+        row = np.array(flags)  # one new array a step: callers keep the flags; CONSTRAINTS' order
+        new_history = {"dq": np.array(dq_ext[-2 * j:]).reshape(1, 2, j), "tau": np.array(tau_ext[-j:]).reshape(1, 1, j),
+                       "ticks": np.array([min(ticks + t, 2)], dtype=np.int64)}
+        return {name: row[i : i + 1] for i, name in enumerate(CONSTRAINTS)}, new_history
+
+    def _repeat_bounds(self, t: int) -> dict:
+        """Each bound repeated for t ticks (flat lists as the ticks' values are)."""
+        self._bounds[t] = {"q_min": self.q_min * t, "q_max": self.q_max * t, "dq_max": self.dq_max * t, "ddq_max": self.ddq_max * t,
+                           "dddq_max": self.dddq_max * t, "tau": self.tau_bound * t, "dtau_max": self.dtau_max * t}
+        return self._bounds[t]

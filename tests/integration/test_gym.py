@@ -186,6 +186,7 @@ def test_vector_env_is_one_batched_env_with_next_step_autoreset():
         np.testing.assert_array_equal(envs.vec.steps, 1)
     finally:
         envs.close()
+    torch.set_num_threads(threads)
 
 
 def test_vector_env_same_step_autoreset_hands_out_the_final_observation():
@@ -202,6 +203,7 @@ def test_vector_env_same_step_autoreset_hands_out_the_final_observation():
         np.testing.assert_array_equal(envs.vec.steps, 0)
     finally:
         envs.close()
+    torch.set_num_threads(threads)
 
 
 def test_vector_env_disabled_autoreset_resets_the_masked_worlds():
@@ -216,6 +218,7 @@ def test_vector_env_disabled_autoreset_resets_the_masked_worlds():
         np.testing.assert_array_equal(new[~mask], obs[~mask])
     finally:
         envs.close()
+    torch.set_num_threads(threads)
 
 
 def test_vector_env_against_sync_vector_env_of_single_envs_on_one_world():
@@ -239,18 +242,28 @@ def test_vector_env_against_sync_vector_env_of_single_envs_on_one_world():
 def test_stable_baselines3_ppo_trains_on_reach_through_the_gymnasium_env():
     """A few thousand steps of SB3's PPO: its own env checker accepts the env, it collects and learns, and
     the episodes it logs are the pipeline's (120 steps on reach)."""
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
     from stable_baselines3.common.env_util import make_vec_env
 
-    sb3_check_env(PandaEnv("reach", "jv"), warn=True)
+    single = PandaEnv("reach", "jv")
+    sb3_check_env(single, warn=True)
+    single.close()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a small MLP: one thread, which never waits on a busy second core
     envs = make_vec_env(lambda: gym.make(_id("reach"), action_space="jv"), n_envs=2, seed=0)
-    model = PPO("MlpPolicy", envs, n_steps=512, batch_size=256, n_epochs=2, seed=0, device="cpu", verbose=0)
-    model.learn(total_timesteps=3072)
-    assert model.num_timesteps == 3072
-    lengths = [episode["l"] for episode in model.ep_info_buffer]
-    assert len(lengths) >= 20 and set(lengths) == {120}
-    assert all(np.isfinite(episode["r"]) for episode in model.ep_info_buffer)
-    action, _ = model.predict(envs.reset(), deterministic=True)
-    assert action.shape == (2, 7) and np.all(np.abs(action) <= 1.0)
-    envs.close()
+    try:
+        model = PPO("MlpPolicy", envs, n_steps=512, batch_size=256, n_epochs=2, seed=0, device="cpu", verbose=0)
+        before = [p.detach().clone() for p in model.policy.parameters()]
+        model.learn(total_timesteps=3072)
+        assert model.num_timesteps == 3072
+        assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))  # it updated
+        lengths = [episode["l"] for episode in model.ep_info_buffer]
+        assert len(lengths) >= 20 and set(lengths) == {120}
+        assert all(np.isfinite(episode["r"]) for episode in model.ep_info_buffer)
+        action, _ = model.predict(envs.reset(), deterministic=True)
+        assert action.shape == (2, 7) and np.all(np.abs(action) <= 1.0)
+    finally:
+        envs.close()
+        torch.set_num_threads(threads)
