@@ -10,12 +10,11 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.train task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} train.frames=${study.frames} tracking.enabled=${study.tracking} train.progress=log ${study.overrides}
+      paths.root=${study.root} tracking.enabled=${study.tracking} train.progress=log ${study.overrides}
     deps:
       - pipeline
       - conf
     params:
-      - study.frames
       - study.overrides
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/checkpoint.pt

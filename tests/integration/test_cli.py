@@ -6,7 +6,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
-from pipeline.stages import ORDER
+from pipeline.stages import ORDER, OUTPUTS
 from pipeline_runs import RUN_FILES, TINY, TRAIN_FILES, cli, output, present
 
 pytestmark = pytest.mark.integration
@@ -49,8 +49,8 @@ def test_stage_modules_run_alone(tmp_path):
     leaves the earlier stages' files untouched."""
     root = tmp_path / "out"
     run_dir = _run_dir(root)
-    outputs = {"train": {"checkpoint.pt", "train.csv", "config.yaml"}, "eval_sim": {"eval_sim.parquet"},
-               "eval_real": {"eval_real.parquet"}, "replay": {"replay.parquet"}, "metrics": {"metrics.json"}}
+    outputs = {name: set(OUTPUTS[name]) for name in ORDER}  # the stage registry's, so a new stage is covered
+    outputs["train"].add("config.yaml")
     expected: set[str] = set()
     for name in ORDER:
         before = {f: (run_dir / f).stat().st_mtime_ns for f in expected - {"config.yaml"}}
@@ -58,7 +58,7 @@ def test_stage_modules_run_alone(tmp_path):
                      module=f"pipeline.stages.{name}")
         assert result.returncode == 0, f"stage {name}: {output(result)}"
         expected |= outputs[name]
-        assert present(run_dir) == expected, f"after stage {name}"
+        assert present(run_dir, set().union(*outputs.values())) == expected, f"after stage {name}"
         assert {f: (run_dir / f).stat().st_mtime_ns for f in before} == before, f"stage {name} rewrote an earlier stage's file"
 
 

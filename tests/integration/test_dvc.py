@@ -94,9 +94,8 @@ def project(tmp_path_factory):
     """A clone with smoke-scale params: reach x jv x 5 seeds, then `dvc repro`."""
     root = clone(tmp_path_factory.mktemp("dvc") / "clone")
     params = yaml.safe_load((root / "params.yaml").read_text())
-    frames = next(o for o in TINY if o.startswith("train.frames=")).split("=")[1]
-    params["study"] |= {"tasks": ["reach"], "action_spaces": ["jv"], "frames": int(frames), "eval_episodes": 2,
-                        "tracking": False, "overrides": " ".join(o for o in TINY if not o.startswith(("train.frames=", "eval.episodes=")))}
+    params["study"] |= {"tasks": ["reach"], "action_spaces": ["jv"], "eval_episodes": 2,
+                        "tracking": False, "overrides": " ".join(o for o in TINY if not o.startswith("eval.episodes="))}
     (root / "params.yaml").write_text(yaml.safe_dump(params))
     first = dvc(["repro"], root)
     return root, first
