@@ -116,10 +116,20 @@ class PandaEnv(gym.Env):
         self._dim = self.vec.action_space.dim
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """options: {"goal": (3,)} fixes the episode's goal, {"object": (3,)} push's box position (else
+        the task samples them, as in training)."""
         super().reset(seed=seed)
         if seed is not None:
             _reseed(self.vec, seed)
-        obs = self.vec.reset()
+        start = None
+        if options and ("goal" in options or "object" in options):
+            fixed = {"goal": np.asarray(options["goal"], float).reshape(1, 3)} if "goal" in options else {}
+            if "object" in options:
+                if not self.vec.task.has_object:
+                    raise ValueError(f"options['object'] needs the push task, this env's is {self.vec.task.name}")
+                fixed["obj"] = np.asarray(options["object"], float).reshape(1, 3)
+            start = self.vec.task.sample_start(self.vec.rng, 1, **fixed)
+        obs = self.vec.reset(None, start)
         return obs[0].astype(np.float32), {key: value[0] for key, value in _reset_info(self.vec).items()}
 
     def step(self, action):

@@ -70,6 +70,7 @@ class PandaKinematics:
         # joint rotations' columns (21), the tool position, the tool rotation's columns (3).
         weights = (*self._offsets, *(column for r in self._rotations for column in r.T), self._tool_position, *self._tool_rotation.T)
         self._plans = [[(k, float(w)) for k, w in enumerate(row) if w != 0.0] for row in weights]
+        self._fk = None  # _single's function, compiled on first use
 
     def __call__(self, q: np.ndarray) -> EndEffectorState:
         q = np.atleast_2d(q)
@@ -100,44 +101,56 @@ class PandaKinematics:
         return EndEffectorState(np.ascontiguousarray(tcp.T), np.ascontiguousarray(rotation.transpose(2, 0, 1)), jacobian)
 
     def _single(self, cos: list[float], sin: list[float]) -> EndEffectorState:
-        """One world (a single Gymnasium env): the same operations in the same order on Python floats,
-        so bit-identical to the batched path, at a quarter of its time (numpy's per-call cost dominates
-        at N = 1). tests/unit/test_robot_model.py holds the two equal."""
-        plans = self._plans
-        columns = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-        o0 = o1 = o2 = 0.0
-        axes, origins = [], []
-        for j in range(N_JOINTS):
-            d0, d1, d2 = _combine_single(columns, plans[j])
-            o0, o1, o2 = o0 + d0, o1 + d1, o2 + d2
-            base = N_JOINTS + 3 * j
-            x0, x1, x2 = _combine_single(columns, plans[base])
-            y0, y1, y2 = _combine_single(columns, plans[base + 1])
-            z = _combine_single(columns, plans[base + 2])
-            c, s = cos[j], sin[j]
-            columns = ((c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2), (c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2), z)
-            axes.append(z)
-            origins.append((o0, o1, o2))
-        d0, d1, d2 = _combine_single(columns, plans[4 * N_JOINTS])
-        t0, t1, t2 = o0 + d0, o1 + d1, o2 + d2
-        r0, r1, r2 = (_combine_single(columns, plans[4 * N_JOINTS + 1 + k]) for k in range(3))  # columns of R
-        linear = []
-        for (a0, a1, a2), (p0, p1, p2) in zip(axes, origins):
-            l0, l1, l2 = t0 - p0, t1 - p1, t2 - p2
-            linear.append((a1 * l2 - a2 * l1, a2 * l0 - a0 * l2, a0 * l1 - a1 * l0))
-        jacobian = [*zip(*linear), *zip(*axes)]  # rows: linear x, y, z, angular x, y, z; one column per joint
-        rotation = [[r0[0], r1[0], r2[0]], [r0[1], r1[1], r2[1]], [r0[2], r1[2], r2[2]]]
-        return EndEffectorState(np.array([[t0, t1, t2]]), np.array([rotation]), np.array([jacobian]))
+        """One world (a single Gymnasium env): the batched path's operations in the same order on Python
+        floats, so bit-identical to it, as one straight-line function of this chain (_single_world_source),
+        at a tenth of its time (numpy's per-call cost dominates at N = 1). tests/unit/test_single_world.py
+        holds the two equal."""
+        if self._fk is None:
+            namespace: dict = {}
+            exec(compile(_single_world_source(self._plans), f"<PandaKinematics {id(self)}>", "exec"), namespace)
+            self._fk = namespace["fk"]
+        tcp, rotation, jacobian = self._fk(cos, sin)
+        return EndEffectorState(np.array([tcp]), np.array([rotation]), np.array([jacobian]))
 
 
-def _combine_single(columns, plan: list[tuple[int, float]]) -> tuple[float, float, float]:
-    """_combine on one world's columns (3 floats each); plan: the nonzero (index, weight) pairs."""
-    total = None
-    for k, weight in plan:
-        c0, c1, c2 = columns[k]
-        term = (c0, c1, c2) if weight == 1.0 else (-c0, -c1, -c2) if weight == -1.0 else (weight * c0, weight * c1, weight * c2)
-        total = term if total is None else (total[0] + term[0], total[1] + term[1], total[2] + term[2])
-    return (0.0, 0.0, 0.0) if total is None else total
+def _single_world_source(plans: list[list[tuple[int, float]]]) -> str:
+    """Python source of fk(cos, sin) -> (tcp, rotation rows, jacobian rows) for one world: __call__'s loop
+    unrolled over the joints with _combine's terms written out (plans: the nonzero (index, weight) pairs of
+    the joint offsets (7), the joint rotations' columns (21), the tool position and rotation columns (3)).
+    Every product and sum of the batched path appears once, in its order; variables hold floats."""
+    lines = ["def fk(cos, sin):"]
+    columns = [[repr(float(i == k)) for i in range(3)] for k in range(3)]  # the identity's columns, as numbers
+    origin = ["0.0"] * 3
+
+    def combine(plan):  # _combine: terms in order, a weight of 1 or -1 multiplies nothing
+        total = None
+        for k, weight in plan:
+            term = [c if weight == 1.0 else f"(-{c})" if weight == -1.0 else f"({weight!r} * {c})" for c in columns[k]]
+            total = term if total is None else [f"({a} + {b})" for a, b in zip(total, term)]
+        return ["0.0"] * 3 if total is None else total
+
+    def assign(names, values):
+        lines.append(f"    {', '.join(names)} = {', '.join(values)}")
+        return names
+
+    n = len(plans) // 4 - 1  # the joints: 7 offsets + 21 rotation columns + 4 tool rows
+    for j in range(n):
+        origin = assign([f"o{j}_{i}" for i in range(3)], [f"{o} + {d}" for o, d in zip(origin, combine(plans[j]))])
+        x, y, z = (assign([f"r{j}_{k}_{i}" for i in range(3)], combine(plans[n + 3 * j + k])) for k in range(3))
+        columns = [assign([f"x{j}_{i}" for i in range(3)], [f"cos[{j}] * {a} + sin[{j}] * {b}" for a, b in zip(x, y)]),
+                   assign([f"y{j}_{i}" for i in range(3)], [f"cos[{j}] * {b} - sin[{j}] * {a}" for a, b in zip(x, y)]), z]
+    tcp = assign(["t0", "t1", "t2"], [f"{o} + {d}" for o, d in zip(origin, combine(plans[4 * n]))])
+    rotation = [combine(plans[4 * n + 1 + k]) for k in range(3)]  # its columns
+    axes = [[f"r{j}_2_{i}" for i in range(3)] for j in range(n)]
+    linear = [[], [], []]
+    for j in range(n):
+        a, o = axes[j], [f"o{j}_{i}" for i in range(3)]
+        lever = assign([f"l{j}_{i}" for i in range(3)], [f"{t} - {p}" for t, p in zip(tcp, o)])
+        for i, (p, q, r, s) in enumerate([(1, 2, 2, 1), (2, 0, 0, 2), (0, 1, 1, 0)]):
+            linear[i].append(f"{a[p]} * {lever[q]} - {a[r]} * {lever[s]}")
+    rows = [f"[{', '.join(row)}]" for row in linear] + [f"[{', '.join(a[i] for a in axes)}]" for i in range(3)]
+    lines.append(f"    return [t0, t1, t2], [{', '.join(f'[{rotation[0][i]}, {rotation[1][i]}, {rotation[2][i]}]' for i in range(3))}], [{', '.join(rows)}]")
+    return "\n".join(lines) + "\n"
 
 
 def _combine(columns: list[np.ndarray], weights: np.ndarray):

@@ -144,6 +144,19 @@ def test_options_reach_the_pipeline_config():
     assert np.array_equal(starts[0], starts[1]) and not np.array_equal(starts[0], starts[2])
 
 
+def test_reset_options_fix_the_goal_and_the_box():
+    env = PandaEnv("push", "jv")
+    try:
+        obs, info = env.reset(seed=0, options={"goal": [0.6, 0.1, 0.025], "object": [0.5, -0.1, 0.025]})
+        np.testing.assert_array_equal(env.vec.goal[0], [0.6, 0.1, 0.025])
+        np.testing.assert_allclose(obs[17:20], [0.5, -0.1, 0.025], atol=1e-6)  # the box where it was put
+        assert info["distance"] == pytest.approx(np.hypot(0.1, 0.2))
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="needs the push task"):
+        PandaEnv("reach", "jv").reset(options={"object": [0.5, 0.0, 0.025]})
+
+
 def test_the_twin_env_steps_the_twin_backend():
     from pipeline.real.twin import TwinBackend
 
@@ -186,7 +199,6 @@ def test_vector_env_is_one_batched_env_with_next_step_autoreset():
         np.testing.assert_array_equal(envs.vec.steps, 1)
     finally:
         envs.close()
-    torch.set_num_threads(threads)
 
 
 def test_vector_env_same_step_autoreset_hands_out_the_final_observation():
@@ -203,7 +215,6 @@ def test_vector_env_same_step_autoreset_hands_out_the_final_observation():
         np.testing.assert_array_equal(envs.vec.steps, 0)
     finally:
         envs.close()
-    torch.set_num_threads(threads)
 
 
 def test_vector_env_disabled_autoreset_resets_the_masked_worlds():
@@ -218,7 +229,6 @@ def test_vector_env_disabled_autoreset_resets_the_masked_worlds():
         np.testing.assert_array_equal(new[~mask], obs[~mask])
     finally:
         envs.close()
-    torch.set_num_threads(threads)
 
 
 def test_vector_env_against_sync_vector_env_of_single_envs_on_one_world():
