@@ -119,7 +119,8 @@ class SimBackend:
         cost 12 us of Python a call, a tenth of a single world's step; the arrays and control are the ones
         they checked (mujoco is pinned; tests/unit/test_single_world.py holds both paths equal)."""
         records = self._records.get(n_ticks)
-        if records is None or control.shape != (self.n_worlds, n_ticks, self.model.nu) or control.dtype != np.float64:
+        if (records is None or control.shape != (self.n_worlds, n_ticks, self.model.nu) or control.dtype != np.float64
+                or not hasattr(self.batch, "_b")):  # another mujoco than the pinned one: the public call only
             records = self.batch.rollout(n_ticks, control, record=RECORDED, out=records)
             self._records[n_ticks] = records
             self._record_lists[n_ticks] = [(item, 0, records[item]) for item in RECORDED]

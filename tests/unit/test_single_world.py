@@ -1,5 +1,6 @@
-"""The single world's fast paths equal their batched counterparts bit for bit: the kinematics' N = 1
-path and envs/single.py's constraint flags (the single Gymnasium env steps with both)."""
+"""The single world's fast paths equal their general counterparts bit for bit: the kinematics' N = 1
+path, envs/single.py's constraint flags and the backend's direct Batch call (the single Gymnasium env
+steps with all three)."""
 from __future__ import annotations
 
 import numpy as np
@@ -70,3 +71,38 @@ def test_constraint_flags_of_several_worlds_are_metrics_own():
     flags, history = ConstraintFlags()(q, dq, tau, 1 / 120)
     reference, _ = metrics.constraint_violations(q, dq, tau, 1 / 120)
     assert all(np.array_equal(flags[k], reference[k]) for k in CONSTRAINTS) and history["dq"].shape == (3, 2, 7)
+
+
+@pytest.mark.parametrize("task", ["reach", "push"])
+def test_the_backends_direct_batch_call_is_batch_rollout(task, tmp_path, monkeypatch):
+    """SimBackend._rollout calls mujoco.batch's C function itself from its second call on; the results
+    are those of the public Batch.rollout, step for step."""
+    from pipeline.compose import load_config
+    from pipeline.envs import sim
+    from pipeline.envs.factory import make_sim_env
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo's warnings file
+    cfg = load_config([f"task={task}", "action_space=jv"])
+    direct, public = make_sim_env(cfg, 3, 0), make_sim_env(cfg, 3, 0)
+
+    def public_rollout(n_ticks, control):
+        return public.backend.batch.rollout(n_ticks, control, record=sim.RECORDED)
+
+    public.backend._rollout = public_rollout
+    calls, wrapped = [], direct.backend.batch.rollout
+    direct.backend.batch.rollout = lambda *args, **kwargs: calls.append(1) or wrapped(*args, **kwargs)
+    try:
+        direct.reset(), public.reset()
+        rng = np.random.default_rng(0)
+        for step in range(12):
+            a = rng.uniform(-1, 1, (3, 7))
+            r_direct, r_public = direct.step(a), public.step(a)
+            np.testing.assert_array_equal(r_direct.obs, r_public.obs)
+            np.testing.assert_array_equal(direct.backend.state, public.backend.state)
+            np.testing.assert_array_equal(direct.backend.applied_tau, public.backend.applied_tau)
+            if step == 5:
+                mask = np.array([True, False, True])
+                direct.reset(mask), public.reset(mask)
+        assert len(calls) == 1  # the public call once (it sizes the records), the C call ever after
+    finally:
+        direct.close(), public.close()
