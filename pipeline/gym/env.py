@@ -205,7 +205,7 @@ class PandaVectorEnv(VectorEnv):
             # The worlds whose episode ended in the last step start anew instead; this step's action and
             # physics in them are discarded (they stepped with the others in one batched call).
             again = self._autoreset
-            obs = self.vec.reset(again)
+            obs = np.where(again[:, None], self.vec.reset(again), obs)  # the others keep this step's observation
             reward[again], terminated[again], truncated[again] = 0.0, False, False
             fresh = _reset_info(self.vec)
             for key, value in info.items():
@@ -216,7 +216,7 @@ class PandaVectorEnv(VectorEnv):
         elif self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             final_obs = obs.astype(np.float32)
             final_info = _with_masks({key: value.copy() for key, value in info.items()})
-            obs = self.vec.reset(ended)
+            obs = np.where(ended[:, None], self.vec.reset(ended), obs)
             info |= {"final_obs": final_obs, "_final_obs": ended.copy(), "final_info": final_info, "_final_info": ended.copy()}
         self._autoreset = ended.copy() if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(self.num_envs, bool)
         return obs.astype(np.float32), reward, terminated, truncated, _with_masks(info)
