@@ -94,6 +94,7 @@ def learning_table(df: pd.DataFrame) -> str:
             "task": task, "action_space": space, "seeds": " ".join(str(s) for s in newest["seed"]),
             "SR sim [%] (median, min)": f"{100 * newest['sr_sim'].median():.0f} ({100 * newest['sr_sim'].min():.0f})",
             "paper SR sim [%]": f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "",
+            "budget [frames]": f"{newest['frames'].max():.0f}",
             "frames to 95% (median)": _median_or_dash(newest["frames_to_95"]),
             "train s (median)": f"{newest['seconds'].median():.0f}", "frames/s": f"{newest['frames_per_s'].median():.0f}",
             "precision": ",".join(sorted(set(newest["precision"]))), "commit": newest["commit"].iloc[-1],

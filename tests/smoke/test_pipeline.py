@@ -69,11 +69,13 @@ def test_end_to_end(tmp_path, task, space):
 
     # The trajectory tables: schema, and every evaluated episode complete.
     tables = {}
+    draws = len(cfg.real.twin["seeds"])  # eval_real runs every twin draw, and replay replays each of its episodes
     for name in TABLES:
         table = pd.read_parquet(run_dir / name)
         validate_trajectories(table, task, action_dim=action_dim, source=name)
-        assert sorted(table["episode"].unique()) == list(range(EPISODES)), name
-        assert (table.groupby("episode")["step"].apply(sorted).map(list) == [list(range(EPISODE_STEPS))] * EPISODES).all(), name
+        episodes = EPISODES * (1 if name == "eval_sim.parquet" else draws)
+        assert sorted(table["episode"].unique()) == list(range(episodes)), name
+        assert (table.groupby("episode")["step"].apply(sorted).map(list) == [list(range(EPISODE_STEPS))] * episodes).all(), name
         assert np.isfinite(table[[f"q_{j}" for j in range(7)]].to_numpy()).all(), name
         tables[name] = table
     # The replay starts where the real episodes started and plays the same actions.
