@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -29,15 +28,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from learning import commit  # bench/learning.py's: HEAD, '+' when pipeline/ or conf/ has uncommitted changes
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "bench" / "sb3_reach.jsonl"
-
-
-def commit() -> str:
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "pipeline", "conf"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()
-    return head + ("+" if dirty else "")
 
 
 def grid_success(cfg, policy) -> float:
