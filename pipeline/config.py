@@ -80,6 +80,7 @@ class RewardConfig:
     neutral: float = MISSING
     limit: float = MISSING
     push: float = 0.0
+    push_length_scale: float = 0.1  # push: sigma of r_push, object to goal
     collision: float = 0.0
     collision_height: float = 0.02
 
@@ -238,6 +239,7 @@ def _check(cfg: Config) -> None:
     _require(t.episode_steps >= 1, f"task.episode_steps={t.episode_steps} must be >= 1")
     _require(t.success_epsilon > 0, f"task.success_epsilon={t.success_epsilon} must be > 0")
     _require(t.rewards.length_scale > 0, f"task.rewards.length_scale={t.rewards.length_scale} must be > 0 (1.0 is the paper's literal formula)")
+    _require(t.rewards.push_length_scale > 0, f"task.rewards.push_length_scale={t.rewards.push_length_scale} must be > 0")
     _require(len(t.goal_low) == 3 and len(t.goal_high) == 3 and all(lo <= hi for lo, hi in zip(t.goal_low, t.goal_high)),
              f"task.goal_low={list(t.goal_low)} and goal_high={list(t.goal_high)} must be 3 values each with low <= high")
     _positive_list("task.network", t.network)

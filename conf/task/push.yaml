@@ -24,6 +24,7 @@ rewards:
   neutral: 0.01
   limit: 0.1
   push: 2.0                 # scale of r_push, object to goal
+  push_length_scale: 0.1    # sigma of r_push, m
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
 ppo:

@@ -41,6 +41,7 @@ class RewardScales:
     neutral: float
     limit: float
     push: float = 0.0
+    push_length_scale: float = 0.1
     collision: float = 0.0
     collision_height: float = 0.02
 
@@ -160,5 +161,5 @@ class Push(Task):
         return {
             "distance": rewards.distance_reward(reach, k.distance, k.length_scale),
             "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact),
-            "push": rewards.distance_reward(self.task_distance(s), k.push, k.length_scale),
+            "push": rewards.distance_reward(self.task_distance(s), k.push, k.push_length_scale),
         } | self._penalties(s, a, a_previous) | {"collision": -rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)}
