@@ -21,6 +21,7 @@ train:
   torch_threads: 2
   progress: auto          # auto: a bar on a terminal, log lines otherwise; bar | log | none
   precision: auto         # PPO updates: auto (bf16 where the CPU has AMX or AVX512-BF16, else fp32) | fp32 | bf16
+  stagger_episodes: true  # the worlds' first episodes end at random steps, so every rollout mixes episode phases
 
 eval:
   episodes: 27            # reach: cycles over the goal grid (27 = 3x3x3); push: chained episodes

@@ -138,6 +138,7 @@ class TrainConfig:
     torch_threads: int = MISSING
     progress: str = MISSING  # auto | bar | log | none
     precision: str = "auto"  # PPO updates: auto (bf16 where the CPU has AMX or AVX512-BF16) | fp32 | bf16
+    stagger_episodes: bool = True  # the worlds' first episodes end at random steps, so rollouts mix episode phases
 
 
 @dataclass

@@ -67,7 +67,8 @@ def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomiza
     return ObjectRandomization(tuple(cfg.dr.friction), tuple(cfg.dr.mass), geom, body)
 
 
-def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False) -> PandaVecEnv:
+def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False,
+                 stagger_episodes: bool = False) -> PandaVecEnv:
     """The training simulation for cfg's task and action space, N worlds."""
     s = cfg.sim
     model = load_scene(cfg.task.name, 1.0 / s.physics_hz, JointDynamics(s.armature, s.joint_damping))
@@ -76,7 +77,8 @@ def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool 
     backend = SimBackend(model, n_worlds, make_impedance(cfg, action_space), round(s.physics_hz / s.policy_hz),
                          n_threads=s.n_threads, max_joint_speed=s.max_joint_speed)
     return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(model), cfg.task.episode_steps, seed,
-                       randomization=randomization, track_constraints=track_constraints)
+                       randomization=randomization, track_constraints=track_constraints,
+                       stagger_episodes=stagger_episodes)
 
 
 def make_twin_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = True, n_threads: int | None = None,

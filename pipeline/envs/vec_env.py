@@ -58,8 +58,11 @@ class ObjectRandomization:
 class PandaVecEnv:
     def __init__(self, task: Task, action_space: ActionSpace, backend, kinematics: PandaKinematics,
                  episode_steps: int, seed: int, randomization: ObjectRandomization | None = None,
-                 track_constraints: bool = False):
+                 track_constraints: bool = False, stagger_episodes: bool = False):
         self.task, self.action_space, self.backend, self.kinematics = task, action_space, backend, kinematics
+        # Training: the first full reset gives each world a random head start on its time limit, so
+        # the worlds' episodes end at different steps and every rollout holds every phase of an episode.
+        self._stagger = stagger_episodes
         self.n_worlds, self.episode_steps = backend.n_worlds, episode_steps
         self.randomization, self.track_constraints = randomization, track_constraints
         self.seed(seed)
@@ -118,6 +121,9 @@ class PandaVecEnv:
         self.backend.reset(mask, qpos)
         self.goal[mask] = start.goal
         self.steps[mask] = 0
+        if self._stagger and mask.all():
+            self.steps[:] = self.rng.integers(0, self.episode_steps, self.n_worlds)
+            self._stagger = False
         self.previous_action[mask] = 0.0
         self._fresh |= mask
         self._object_off[mask] = False

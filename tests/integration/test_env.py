@@ -145,6 +145,24 @@ def test_done_is_per_world():
         env.close()
 
 
+def test_staggered_worlds_end_their_first_episodes_at_different_steps_and_later_ones_in_full():
+    env = _env("reach", "jv", "task.episode_steps=20", n=16, stagger_episodes=True)
+    try:
+        env.reset()
+        assert len(set(env.steps.tolist())) > 4 and env.steps.min() >= 0 and env.steps.max() < 20
+        first_end = 20 - env.steps
+        ends = np.zeros(16, int)
+        a = np.zeros((16, N_JOINTS))
+        for t in range(1, 41):
+            done = env.step(a).done
+            ends[done & (ends == 0)] = t
+            env.reset(done)  # a masked reset starts a full episode: the head start is for the first only
+        np.testing.assert_array_equal(ends, first_end)
+        np.testing.assert_array_equal(env.steps, (40 - first_end) % 20)
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("task,space", [("reach", "mi_delta_cv"), ("push", "oi_delta_jp"), ("push", "jt")])
 def test_masked_reset_leaves_the_other_worlds_untouched(task, space):
     env = _env(task, space)
