@@ -52,7 +52,9 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
     return int(row["frames"]), round(float(row["seconds"]), 1)
 
 
-def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], threads: int | None = None) -> dict:
+def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], threads: int | None = None,
+            code: str | None = None) -> dict:
+    """One run's JSON line; `code` is the commit whose modules this process imported (default: HEAD now)."""
     # The thread counts change the speed, not what is learned: they are a field of their own, not an override.
     thread_overrides = [f"sim.n_threads={threads}", f"train.torch_threads={threads}"] if threads else []
     cfg = compose_config([f"task={task}", f"action_space={space}", f"seed={seed}", "stages=[train,eval_sim]",
@@ -69,7 +71,7 @@ def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], 
         "curve": curve, "frames": int(log["frames"].iloc[-1]), "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
         "precision": resolve_precision(str(cfg.train.precision)), "threads": int(cfg.train.torch_threads),
-        "overrides": overrides, "commit": commit(),
+        "overrides": overrides, "commit": code or commit(),
     }
 
 
@@ -89,10 +91,11 @@ def main() -> None:
     if bad:
         parser.error(f"unknown action spaces {bad}; valid: all, {', '.join(ACTION_SPACE_NAMES)}")
     validate(compose_config([f"task={args.task}"] + args.overrides))  # bad overrides fail before any training
+    code = commit()  # the pipeline was imported now: a commit made while the runs go on is not theirs
     with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:
             for seed in args.seeds:
-                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides, args.threads)
+                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides, args.threads, code)
                 print(json.dumps(row), flush=True)
                 if args.out != "-":
                     with open(args.out, "a") as f:

@@ -11,12 +11,12 @@ object_high: [0.6, 0.15]
 object_half_size: 0.03      # m, half the box's edge (the scene's box)
 min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
-frames: 1_500_000            # the default training budget (train.frames), environment steps summed over worlds
+frames: 3_000_000            # the default training budget (train.frames), environment steps summed over worlds
 network: [1024, 1024, 512, 256, 128]   # the paper's push MLP
 torque_extra_layers: [1024, 1024]
 rewards:
   distance: 1.0             # lambda_r, end effector to object
-  length_scale: 0.1
+  length_scale: 0.3         # sigma of r_dist (end effector to box): the hand starts 0.46-0.56 m away, where 0.1 is flat
   exact: 1.0
   exact_epsilon: 0.05       # end effector within this of the object's centre
   velocity: 0.005
@@ -29,10 +29,10 @@ rewards:
   collision_height: 0.02    # m above the table
 ppo:
   n_envs: 128
-  steps_per_env: 64
-  epochs: 4
+  steps_per_env: 32         # reach's recipe (32 x 5 epochs, lr 3e-4): the hand reached the box in 0.75M frames, with
+  epochs: 5                 # 64 x 4 epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
   minibatches: 4
-  lr: 2.0e-4
+  lr: 3.0e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_epsilon: 0.2
