@@ -2,12 +2,15 @@
 simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
 
     {"task", "action_space", "seed", "sr_sim", "frames_to_80", "seconds_to_80", "frames_to_95",
-     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads", "overrides", "commit"}
+     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads", "overrides",
+     "setup", "commit"}
 
 sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
 paper's reset rule). The frames/seconds to 80% and 95% are read from train.csv: for reach the
 periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
+`setup` hashes the composed config the learning depends on (not the seed, threads or paths), so
+seeds measured at different commits of the same setup are rendered together.
 A long measurement is made in parts: each run appends its line as soon as it is done.
 
     python bench/learning.py --task reach --spaces jv cp --seeds 0 1 2
@@ -17,12 +20,14 @@ A long measurement is made in parts: each run appends its line as soon as it is 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import subprocess
 import tempfile
 from pathlib import Path
 
 import pandas as pd
+from omegaconf import OmegaConf
 
 from pipeline import metrics
 from pipeline.cli import run_stages
@@ -41,6 +46,18 @@ def commit() -> str:
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "pipeline", "conf"], cwd=ROOT,
                            capture_output=True, text=True).stdout.strip()
     return head + ("+" if dirty else "")
+
+
+def setup_id(cfg) -> str:
+    """What the learning depends on, seed and speed settings aside: rows with the same id are seeds of
+    one setup, whichever commit made them (the renderer groups the seeds of a pair by it)."""
+    setup = OmegaConf.to_container(cfg, resolve=True)
+    kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "train")}
+    kept["sim"].pop("n_threads")
+    for key in ("torch_threads", "progress", "checkpoint_every"):
+        kept["train"].pop(key)
+    kept["train"]["precision"] = resolve_precision(str(cfg.train.precision))
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | None, float | None]:
@@ -71,7 +88,7 @@ def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], 
         "curve": curve, "frames": int(log["frames"].iloc[-1]), "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
         "precision": resolve_precision(str(cfg.train.precision)), "threads": int(cfg.train.torch_threads),
-        "overrides": overrides, "commit": code or commit(),
+        "overrides": overrides, "setup": setup_id(cfg), "commit": code or commit(),
     }
 
 

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -79,16 +80,23 @@ def repeats_table(df: pd.DataFrame) -> str:
 
 
 def learning_table(df: pd.DataFrame) -> str:
-    """Per (task, space): the default-config runs of the newest commit that measured that pair, with
-    the paper's simulated success beside; rows made with overrides are listed after, as experiments."""
+    """Per (task, space): the default-config runs of the newest setup that measured that pair (the
+    config hash `setup`; rows from before it existed: the newest commit), with the paper's simulated
+    success beside; rows made with overrides are listed after, as experiments."""
     from pipeline.control.action_spaces import ACTION_SPACE_NAMES
     from pipeline.report.tables import load_paper_table
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id  # bench/learning.py's
+
+    from pipeline.compose import compose_config
 
     paper = load_paper_table().set_index(["task", "action_space"])
     df = df.assign(defaults=df["overrides"].map(lambda o: not o))
     rows = []
     for (task, space), runs in df[df["defaults"]].groupby(["task", "action_space"], sort=False):
-        newest = runs[runs["commit"] == runs["commit"].iloc[-1]]
+        key = "setup" if "setup" in runs and pd.notna(runs["setup"].iloc[-1]) else "commit"
+        newest = runs[runs[key] == runs[key].iloc[-1]]
         ref = paper.loc[(task, space)] if (task, space) in paper.index else None
         rows.append({
             "task": task, "action_space": space, "seeds": " ".join(str(s) for s in newest["seed"]),
@@ -98,6 +106,8 @@ def learning_table(df: pd.DataFrame) -> str:
             "frames to 95% (median)": _median_or_dash(newest["frames_to_95"]),
             "train s (median)": f"{newest['seconds'].median():.0f}", "frames/s": f"{newest['frames_per_s'].median():.0f}",
             "precision": ",".join(sorted(set(newest["precision"]))), "commit": newest["commit"].iloc[-1],
+            "current defaults": "yes" if key == "setup" and newest["setup"].iloc[-1] == setup_id(
+                compose_config([f"task={task}", f"action_space={space}"])) else "no",
         })
     order = {name: i for i, name in enumerate(ACTION_SPACE_NAMES)}
     table = pd.DataFrame(rows)
