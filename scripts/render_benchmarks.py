@@ -122,6 +122,44 @@ def learning_table(df: pd.DataFrame) -> str:
     return "\n".join(parts)
 
 
+def readme_learning_table(df: pd.DataFrame) -> str:
+    """The README's Results table: per space, both tasks' simulated success at the current defaults
+    (median and min over the seeds measured), beside the paper's; '–' where no run is at the defaults."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id  # bench/learning.py's
+
+    from pipeline.compose import compose_config
+    from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+    from pipeline.report.collect import space_label, space_sort_key
+    from pipeline.report.tables import load_paper_table
+
+    paper = load_paper_table().set_index(["task", "action_space"])
+    current = df[df["overrides"].map(lambda o: not o)]
+    lines = ["| space | reach SR sim [%] | seeds | paper | push SR sim [%] | seeds | paper |", "|---|---|---|---|---|---|---|"]
+    for space in sorted(ACTION_SPACE_NAMES, key=space_sort_key):
+        cells = [space_label(space)]
+        for task in ("reach", "push"):
+            runs = current[(current["task"] == task) & (current["action_space"] == space)]
+            if "setup" in runs:
+                runs = runs[runs["setup"] == setup_id(compose_config([f"task={task}", f"action_space={space}"]))]
+            else:
+                runs = runs.iloc[0:0]
+            sr = 100 * runs["sr_sim"]
+            cells += [f"{sr.median():.0f}" + (f" (min {sr.min():.0f})" if len(sr) > 1 else "") if len(sr) else "–",
+                      " ".join(str(s) for s in sorted(runs["seed"])) or "–"]
+            ref = paper.loc[(task, space)] if (task, space) in paper.index else None
+            cells.append(f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "–")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def replace_between(text: str, name: str, body: str) -> str:
+    """text with the part between <!-- name:begin --> and <!-- name:end --> replaced by body."""
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    head, rest = text.split(begin, 1)
+    return head + begin + "\n" + body + "\n" + end + rest.split(end, 1)[1]
+
+
 def _median_or_dash(values: pd.Series) -> str:
     """The median where every run reached the level, else how many did."""
     reached = values.dropna()
@@ -143,6 +181,10 @@ def main() -> None:
         render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table, "learning": learning_table}.get(name, lambda d: d.to_markdown(index=False))
         parts += [render(df), ""]
     (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
+    learning = load("learning")
+    if learning is not None:
+        readme = ROOT / "README.md"
+        readme.write_text(replace_between(readme.read_text(), "learning-table", readme_learning_table(learning)))
 
 
 if __name__ == "__main__":
