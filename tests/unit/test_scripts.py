@@ -1,4 +1,4 @@
-"""The README's learning table is what scripts/render_benchmarks.py makes of docs/bench/learning.jsonl."""
+"""scripts/: the README's learning table is what render_benchmarks.py makes of docs/bench/learning.jsonl; reward_terms.py."""
 from __future__ import annotations
 
 import importlib.util
@@ -26,3 +26,17 @@ def test_replace_between_keeps_what_is_outside_the_markers():
     render = _renderer()
     text = "a\n<!-- t:begin -->\nold\n<!-- t:end -->\nb"
     assert render.replace_between(text, "t", "new") == "a\n<!-- t:begin -->\nnew\n<!-- t:end -->\nb"
+
+
+def test_reward_terms_averages_each_term_per_window_of_frames():
+    import pandas as pd
+
+    spec = importlib.util.spec_from_file_location("reward_terms", ROOT / "scripts" / "reward_terms.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    log = pd.DataFrame({"frames": [100, 200, 300, 400], "er_mean": [1.0, 3.0, 5.0, 7.0], "success": [0, 0, 1, 1],
+                        "object_lost": [0, 0, 0, 2], "reward_push": [0.1, 0.3, 0.5, 0.7], "loss_critic": [9, 9, 9, 9]})
+    table = module.windows(log, 200)
+    assert table["frames_to"].tolist() == [200, 400]
+    assert table["er_mean"].tolist() == [2.0, 6.0] and table["reward_push"].round(6).tolist() == [0.2, 0.6]
+    assert "loss_critic" not in table
