@@ -18,12 +18,12 @@ rewards:
   distance: 1.0             # lambda_r, end effector to object
   length_scale: 0.3         # sigma of r_dist (end effector to box): the hand starts 0.46-0.56 m away, where 0.1 is flat
   exact: 1.0
-  exact_epsilon: 0.05       # end effector within this of the object's centre
+  exact_epsilon: 0.07       # end effector within this of the box's centre: a finger on any face of the box (3 cm + 2.2 cm) is in
   velocity: 0.005
   smoothness: 0.01
   neutral: 0.01
   limit: 0.1
-  push: 2.0                 # scale of r_push, object to goal
+  push: 5.0                 # scale of r_push, object to goal: at 2.0 hovering at the box paid more than pushing it (docs/learning.md)
   push_length_scale: 0.1    # sigma of r_push, m
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
