@@ -28,6 +28,7 @@ COMMANDS = {
     "sweep": "python bench/sweep.py",
     "learning": "python bench/learning.py --task reach --spaces all --seeds 0 1 2; python bench/learning.py --task push --spaces all --seeds 0",
     "ppo_update": "python bench/ppo_update.py",
+    "reward_terms": "python scripts/reward_terms.py RUN_DIR --window 500000 --label '...' >> docs/bench/reward_terms.jsonl",
 }
 
 

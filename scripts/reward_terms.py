@@ -13,12 +13,21 @@ from pathlib import Path
 import pandas as pd
 
 
+COUNTS = ("unstable", "object_lost")  # train.csv holds their totals since the start: per window, the increase
+
+
 def windows(log: pd.DataFrame, window: int) -> pd.DataFrame:
-    """Means of ER, training success, object_lost and every reward_* column per `window` frames."""
-    columns = ["er_mean", "success", "object_lost"] + [c for c in log.columns if c.startswith("reward_")]
+    """Per `window` frames: the means of ER, training success and every reward_* column, and how
+    many episodes ended unstable or with the box off the table."""
+    columns = ["er_mean", "success"] + [c for c in log.columns if c.startswith("reward_")]
     binned = log.assign(window=(log["frames"] - 1) // window)
-    table = binned.groupby("window")[columns].mean()
-    table.insert(0, "frames_to", binned.groupby("window")["frames"].max())
+    groups = binned.groupby("window")
+    table = groups[columns].mean()
+    table.insert(0, "frames_to", groups["frames"].max())
+    for count in COUNTS:
+        if count in log:
+            totals = groups[count].max()
+            table[count] = totals.diff().fillna(totals)
     return table.reset_index(drop=True)
 
 

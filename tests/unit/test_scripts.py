@@ -35,8 +35,9 @@ def test_reward_terms_averages_each_term_per_window_of_frames():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     log = pd.DataFrame({"frames": [100, 200, 300, 400], "er_mean": [1.0, 3.0, 5.0, 7.0], "success": [0, 0, 1, 1],
-                        "object_lost": [0, 0, 0, 2], "reward_push": [0.1, 0.3, 0.5, 0.7], "loss_critic": [9, 9, 9, 9]})
+                        "object_lost": [0, 1, 1, 3], "reward_push": [0.1, 0.3, 0.5, 0.7], "loss_critic": [9, 9, 9, 9]})
     table = module.windows(log, 200)
     assert table["frames_to"].tolist() == [200, 400]
     assert table["er_mean"].tolist() == [2.0, 6.0] and table["reward_push"].round(6).tolist() == [0.2, 0.6]
+    assert table["object_lost"].tolist() == [1, 2]  # train.csv's totals become the episodes lost per window
     assert "loss_critic" not in table
