@@ -102,7 +102,7 @@ def run_sb3(space: str, seed: int, frames: int, eval_every: int, n_envs: int) ->
 def run_torchrl(space: str, seed: int, frames: int, threads: int, root: Path) -> dict:
     import pandas as pd
 
-    from pipeline.cli import run_stages
+    from pipeline.runner import run_stages
     from pipeline.compose import compose_config
     from pipeline.config import validate
     from pipeline.evaluation import load_policy

@@ -1,28 +1,32 @@
 """Structured configs: the schema every composed config is validated against before any work starts.
 
-The YAML files under conf/ hold the values; these dataclasses say which keys exist, their types and
-their valid ranges. `validate(cfg)` turns a composed DictConfig into a checked `Config` object or
-raises ConfigError naming the bad value and what would be valid.
+The YAML files under conf/ hold the values; each section here is one dataclass that says which keys
+exist, their types, and (in its `check()`) their valid ranges. The action_space section's schema is
+the chosen base space's `Params` (pipeline/control/action_spaces.py). `validate(cfg)` turns a
+composed DictConfig into a checked `Config` or raises ConfigError naming the bad value and what
+would be valid.
 """
+
 from __future__ import annotations
 
+import dataclasses
+import re
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTEGRATORS
-from pipeline.errors import UserError, one_line, schema_type, unknown_key_message
+from pipeline.control.action_spaces import INTEGRATORS, SPACES, ActionSpaceConfig
+from pipeline.errors import ConfigError, one_line
+
+__all__ = ["Config", "ConfigError", "validate"]
 
 TASK_NAMES = ("reach", "push")
 STAGES = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
 REAL_BACKENDS = ("twin", "log")
 PRECISIONS = ("auto", "fp32", "bf16")
-
-
-class ConfigError(UserError):
-    label = "config error"
+PROGRESS = ("auto", "bar", "log", "none")
 
 
 def _require(condition: bool, message: str) -> None:
@@ -38,17 +42,8 @@ def _positive_list(name: str, values, length: int | None = None, allow_zero: boo
     _require(not bad, f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {values} (bad: {bad})")
 
 
-@dataclass
-class ActionSpaceConfig:
-    name: str = MISSING
-    base: str = MISSING
-    integrator: str = MISSING
-    c: float = MISSING  # delta spaces: step bound in units of the bound of dv/dt (see control/action_spaces.py)
-    velocity_fraction: float = MISSING  # velocity limit of jv/cv/cp as a fraction of Franka's
-    torque_fraction: float = MISSING  # jt: torque range as a fraction of Franka's
-    position_min: list[float] = MISSING  # cp: workspace box of the position target, m
-    position_max: list[float] = MISSING
-    pose_gain: float = MISSING  # cp: K_p of dx_d = K_p (x_d - x), 1/s
+def _one_of(name: str, value, valid) -> None:
+    _require(value in valid, f"{name}={value!r} is unknown; valid: {', '.join(valid)}")
 
 
 @dataclass
@@ -57,6 +52,12 @@ class ControllerConfig:
     damping: list[float] = MISSING  # D, Nms/rad per joint
     nullspace_gain: float = MISSING  # k_n of the IK null-space pull, 1/s
     ik_damping: float = MISSING  # damping of the pseudo-inverse
+
+    def check(self) -> None:
+        _positive_list("controller.stiffness", self.stiffness, 7, allow_zero=True)
+        _positive_list("controller.damping", self.damping, 7, allow_zero=True)
+        _require(self.nullspace_gain >= 0, f"controller.nullspace_gain={self.nullspace_gain} must be >= 0")
+        _require(self.ik_damping > 0, f"controller.ik_damping={self.ik_damping} must be > 0")
 
 
 @dataclass
@@ -68,11 +69,25 @@ class SimConfig:
     n_threads: int = MISSING
     max_joint_speed: float = MISSING  # rad/s beyond which a world counts as unstable and is reset
 
+    def check(self) -> None:
+        ratio = self.physics_hz / self.policy_hz if self.policy_hz > 0 else 0
+        _require(
+            self.policy_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
+            f"sim.physics_hz={self.physics_hz} must be a positive integer multiple of sim.policy_hz={self.policy_hz}",
+        )
+        _require(
+            self.armature >= 0 and self.joint_damping >= 0,
+            f"sim.armature={self.armature} and sim.joint_damping={self.joint_damping} must be >= 0",
+        )
+        _require(self.n_threads >= 1, f"sim.n_threads={self.n_threads} must be >= 1")
+
 
 @dataclass
 class RewardConfig:
+    """task.rewards: every lambda and threshold of the reward terms (pipeline/envs/tasks.py)."""
+
     distance: float = MISSING
-    length_scale: float = MISSING
+    length_scale: float = MISSING  # sigma of the distance term, m (1.0: the paper's literal formula)
     exact: float = MISSING
     exact_epsilon: float = MISSING
     velocity: float = MISSING
@@ -82,6 +97,12 @@ class RewardConfig:
     push: float = 0.0
     collision: float = 0.0
     collision_height: float = 0.02
+
+    def check(self) -> None:
+        _require(
+            self.length_scale > 0,
+            f"task.rewards.length_scale={self.length_scale} must be > 0 (1.0 is the paper's literal formula)",
+        )
 
 
 @dataclass
@@ -100,6 +121,20 @@ class PPOConfig:
     init_log_std: float = MISSING
     anneal_lr: bool = MISSING
 
+    def check(self) -> None:
+        for name in ("n_envs", "steps_per_env", "epochs", "minibatches"):
+            _require(getattr(self, name) >= 1, f"task.ppo.{name}={getattr(self, name)} must be >= 1")
+        batch = self.n_envs * self.steps_per_env
+        _require(
+            batch % self.minibatches == 0,
+            f"task.ppo.minibatches={self.minibatches} must divide n_envs * steps_per_env = {batch}",
+        )
+        _require(
+            self.lr > 0 and 0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1 and self.clip_epsilon > 0,
+            f"task.ppo: lr={self.lr} must be > 0, gamma={self.gamma} in (0, 1], gae_lambda={self.gae_lambda} "
+            f"in [0, 1], clip_epsilon={self.clip_epsilon} > 0",
+        )
+
 
 @dataclass
 class TaskConfig:
@@ -117,9 +152,22 @@ class TaskConfig:
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
     frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
-    torque_extra_layers: list[int] = MISSING  # appended for jt, as the paper does
+    torque_extra_layers: list[int] = MISSING  # prepended for torque spaces (jt), as the paper does
     rewards: RewardConfig = field(default_factory=RewardConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def check(self) -> None:
+        _one_of("task.name", self.name, TASK_NAMES)
+        _require(self.episode_steps >= 1, f"task.episode_steps={self.episode_steps} must be >= 1")
+        _require(self.success_epsilon > 0, f"task.success_epsilon={self.success_epsilon} must be > 0")
+        _require(
+            len(self.goal_low) == 3 and len(self.goal_high) == 3 and all(lo <= hi for lo, hi in zip(self.goal_low, self.goal_high)),
+            f"task.goal_low={list(self.goal_low)} and goal_high={list(self.goal_high)} must be 3 values each with low <= high",
+        )
+        _positive_list("task.network", self.network)
+        _positive_list("task.eval_grid", self.eval_grid, 3)
+        self.rewards.check()
+        self.ppo.check()
 
 
 @dataclass
@@ -127,6 +175,12 @@ class DRConfig:
     enabled: bool = MISSING
     friction: list[float] = MISSING
     mass: list[float] = MISSING
+
+    def check(self) -> None:
+        if self.enabled:
+            for name in ("friction", "mass"):
+                r = list(getattr(self, name))
+                _require(len(r) == 2 and 0 < r[0] <= r[1], f"dr.{name}={r} must be [low, high] with 0 < low <= high")
 
 
 @dataclass
@@ -138,6 +192,17 @@ class TrainConfig:
     progress: str = MISSING  # auto | bar | log | none
     precision: str = "auto"  # PPO updates: auto (bf16 where the CPU has AMX or AVX512-BF16) | fp32 | bf16
 
+    def check(self) -> None:
+        _require(self.frames >= 1, f"train.frames={self.frames} must be >= 1")
+        _require(self.checkpoint_every >= 1, f"train.checkpoint_every={self.checkpoint_every} must be >= 1")
+        _require(
+            self.eval_every >= 1,
+            f"train.eval_every={self.eval_every} must be >= 1 (PPO iterations between grid evaluations)",
+        )
+        _require(self.torch_threads >= 1, f"train.torch_threads={self.torch_threads} must be >= 1")
+        _one_of("train.progress", self.progress, PROGRESS)
+        _one_of("train.precision", self.precision, PRECISIONS)
+
 
 @dataclass
 class EvalConfig:
@@ -147,10 +212,16 @@ class EvalConfig:
     video_episodes: int = MISSING
     video_fps: int = MISSING
 
+    def check(self) -> None:
+        _require(
+            self.episodes >= 1 and self.n_envs >= 1,
+            f"eval.episodes={self.episodes} and eval.n_envs={self.n_envs} must be >= 1",
+        )
+
 
 @dataclass
 class RealConfig:
-    backend: str = MISSING
+    backend: str = MISSING  # one of REAL_BACKENDS; each backend reads its own sub-section (twin: real.twin)
     log_path: Optional[str] = None
     # The paper's protocol: of the seeds `select_seeds` of a (task, action space), only the best
     # `select_top_k` by final training reward go to the real robot. null: every seed goes.
@@ -158,7 +229,34 @@ class RealConfig:
     select_seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     # The gap stage runs for the best `gap_top_k` of the seeds that go to the robot (null: all of them).
     gap_top_k: Optional[int] = None
-    twin: dict[str, Any] = field(default_factory=dict)
+    twin: dict[str, Any] = field(default_factory=dict)  # the twin's parameters (pipeline/real/twin.py)
+
+    def check(self) -> None:
+        _one_of("real.backend", self.backend, REAL_BACKENDS)
+        # conf/real/log.yaml marks log_path mandatory (???), but merging into the schema's default (None) drops that.
+        _require(
+            self.backend != "log" or bool(self.log_path),
+            f"real.log_path={self.log_path!r} must name a trajectory Parquet file when real.backend='log'",
+        )
+        k, n = self.select_top_k, len(self.select_seeds)
+        _require(
+            k is None or 1 <= k <= n,
+            f"real.select_top_k={k} must be null or between 1 and the number of real.select_seeds ({n})",
+        )
+        g = self.gap_top_k
+        _require(
+            g is None or 1 <= g <= (k or n),
+            f"real.gap_top_k={g} must be null or between 1 and the number of seeds that go to the robot ({k or n})",
+        )
+        if self.backend == "twin":
+            seeds = self.twin.get("seeds")
+            _require(
+                isinstance(seeds, list)
+                and len(seeds) >= 1
+                and all(isinstance(s, int) for s in seeds)
+                and len(set(seeds)) == len(seeds),
+                f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]",
+            )
 
 
 @dataclass
@@ -173,11 +271,20 @@ class SweepConfig:
 
 @dataclass
 class TuneConfig:
-    """+sweep=tune: each Optuna trial trains these spaces at this budget; the objective is their mean
-    simulated success (pipeline/tune.py)."""
+    """+sweep=tune: each Optuna trial trains these spaces at this budget (pipeline/tune.py)."""
 
     spaces: list[str] = field(default_factory=list)
     frames: int = 0
+
+    def check(self) -> None:
+        names = SPACES.names()
+        unknown = [s for s in self.spaces if s not in names]
+        _require(
+            len(self.spaces) >= 1 and not unknown,
+            f"tune.spaces={list(self.spaces)} must name at least one action space (unknown: {unknown}); "
+            f"valid: {', '.join(names)}",
+        )
+        _require(self.frames >= 1, f"tune.frames={self.frames} must be >= 1 (each trial's budget per space)")
 
 
 @dataclass
@@ -196,7 +303,8 @@ class PathsConfig:
 @dataclass
 class Config:
     task: TaskConfig = field(default_factory=TaskConfig)
-    action_space: ActionSpaceConfig = field(default_factory=ActionSpaceConfig)
+    #: The chosen base space's Params (an ActionSpaceConfig subclass), built by `validate`.
+    action_space: Any = None
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     dr: DRConfig = field(default_factory=DRConfig)
@@ -211,77 +319,20 @@ class Config:
     tune: TuneConfig = field(default_factory=TuneConfig)
     report: dict[str, Any] = field(default_factory=dict)
 
-
-def _check(cfg: Config) -> None:
-    a, t, c, s, p = cfg.action_space, cfg.task, cfg.controller, cfg.sim, cfg.task.ppo
-    _require(a.name in ACTION_SPACE_NAMES, f"action_space.name={a.name!r} is unknown; valid: {', '.join(ACTION_SPACE_NAMES)}")
-    _require(a.base in BASE_SPACES, f"action_space.base={a.base!r} is unknown; valid: {', '.join(BASE_SPACES)}")
-    _require(a.integrator in INTEGRATORS, f"action_space.integrator={a.integrator!r} is unknown; valid: {', '.join(INTEGRATORS)}")
-    prefix = INTEGRATORS[a.integrator].prefix
-    _require(a.name == prefix + a.base, f"action_space.name={a.name!r} does not match base={a.base!r} with integrator={a.integrator!r} (that is {prefix + a.base!r})")
-    _require(a.c > 0, f"action_space.c={a.c} must be > 0")
-    _require(0 < a.velocity_fraction <= 1, f"action_space.velocity_fraction={a.velocity_fraction} must be in (0, 1]")
-    _require(0 < a.torque_fraction <= 1, f"action_space.torque_fraction={a.torque_fraction} must be in (0, 1]")
-    _require(a.pose_gain > 0, f"action_space.pose_gain={a.pose_gain} must be > 0")
-    _require(len(a.position_min) == 3 and len(a.position_max) == 3 and all(lo < hi for lo, hi in zip(a.position_min, a.position_max)),
-             f"action_space.position_min={list(a.position_min)} and position_max={list(a.position_max)} must be 3 values each with min < max")
-    _positive_list("controller.stiffness", c.stiffness, 7, allow_zero=True)
-    _positive_list("controller.damping", c.damping, 7, allow_zero=True)
-    _require(c.nullspace_gain >= 0, f"controller.nullspace_gain={c.nullspace_gain} must be >= 0")
-    _require(c.ik_damping > 0, f"controller.ik_damping={c.ik_damping} must be > 0")
-    _require(t.name in TASK_NAMES, f"task.name={t.name!r} is unknown; valid: {', '.join(TASK_NAMES)}")
-    ratio = s.physics_hz / s.policy_hz
-    _require(s.policy_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
-             f"sim.physics_hz={s.physics_hz} must be a positive integer multiple of sim.policy_hz={s.policy_hz}")
-    _require(s.armature >= 0 and s.joint_damping >= 0, f"sim.armature={s.armature} and sim.joint_damping={s.joint_damping} must be >= 0")
-    _require(s.n_threads >= 1, f"sim.n_threads={s.n_threads} must be >= 1")
-    _require(t.episode_steps >= 1, f"task.episode_steps={t.episode_steps} must be >= 1")
-    _require(t.success_epsilon > 0, f"task.success_epsilon={t.success_epsilon} must be > 0")
-    _require(t.rewards.length_scale > 0, f"task.rewards.length_scale={t.rewards.length_scale} must be > 0 (1.0 is the paper's literal formula)")
-    _require(len(t.goal_low) == 3 and len(t.goal_high) == 3 and all(lo <= hi for lo, hi in zip(t.goal_low, t.goal_high)),
-             f"task.goal_low={list(t.goal_low)} and goal_high={list(t.goal_high)} must be 3 values each with low <= high")
-    _positive_list("task.network", t.network)
-    _positive_list("task.eval_grid", t.eval_grid, 3)
-    for name in ("n_envs", "steps_per_env", "epochs", "minibatches"):
-        _require(getattr(p, name) >= 1, f"task.ppo.{name}={getattr(p, name)} must be >= 1")
-    _require((p.n_envs * p.steps_per_env) % p.minibatches == 0,
-             f"task.ppo.minibatches={p.minibatches} must divide n_envs * steps_per_env = {p.n_envs * p.steps_per_env}")
-    _require(p.lr > 0 and 0 < p.gamma <= 1 and 0 <= p.gae_lambda <= 1 and p.clip_epsilon > 0,
-             f"task.ppo: lr={p.lr} must be > 0, gamma={p.gamma} in (0, 1], gae_lambda={p.gae_lambda} in [0, 1], clip_epsilon={p.clip_epsilon} > 0")
-    if cfg.dr.enabled:
-        for name in ("friction", "mass"):
-            r = list(getattr(cfg.dr, name))
-            _require(len(r) == 2 and 0 < r[0] <= r[1], f"dr.{name}={r} must be [low, high] with 0 < low <= high")
-    _require(cfg.train.frames >= 1, f"train.frames={cfg.train.frames} must be >= 1")
-    _require(cfg.train.checkpoint_every >= 1, f"train.checkpoint_every={cfg.train.checkpoint_every} must be >= 1")
-    _require(cfg.train.eval_every >= 1, f"train.eval_every={cfg.train.eval_every} must be >= 1 (PPO iterations between grid evaluations)")
-    _require(cfg.train.torch_threads >= 1, f"train.torch_threads={cfg.train.torch_threads} must be >= 1")
-    _require(cfg.train.progress in ("auto", "bar", "log", "none"), f"train.progress={cfg.train.progress!r} is unknown; valid: auto, bar, log, none")
-    _require(cfg.train.precision in PRECISIONS, f"train.precision={cfg.train.precision!r} is unknown; valid: {', '.join(PRECISIONS)}")
-    _require(cfg.eval.episodes >= 1 and cfg.eval.n_envs >= 1, f"eval.episodes={cfg.eval.episodes} and eval.n_envs={cfg.eval.n_envs} must be >= 1")
-    _require(cfg.real.backend in REAL_BACKENDS, f"real.backend={cfg.real.backend!r} is unknown; valid: {', '.join(REAL_BACKENDS)}")
-    # conf/real/log.yaml marks log_path mandatory (???), but merging into the schema's default (None) drops that.
-    _require(cfg.real.backend != "log" or bool(cfg.real.log_path),
-             f"real.log_path={cfg.real.log_path!r} must name a trajectory Parquet file when real.backend='log'")
-    k = cfg.real.select_top_k
-    _require(k is None or 1 <= k <= len(cfg.real.select_seeds),
-             f"real.select_top_k={k} must be null or between 1 and the number of real.select_seeds ({len(cfg.real.select_seeds)})")
-    g = cfg.real.gap_top_k
-    _require(g is None or 1 <= g <= (k or len(cfg.real.select_seeds)),
-             f"real.gap_top_k={g} must be null or between 1 and the number of seeds that go to the robot ({k or len(cfg.real.select_seeds)})")
-    if cfg.real.backend == "twin":
-        seeds = cfg.real.twin.get("seeds")
-        _require(isinstance(seeds, list) and len(seeds) >= 1 and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == len(seeds),
-                 f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]")
-    _require(cfg.real.backend == "twin" or "gap" not in list(cfg.stages) + list(cfg.sweep.finish_stages),
-             f"the gap stage varies the twin's factors and needs real.backend=twin, not {cfg.real.backend!r}")
-    if cfg.sweep.name == "tune":
-        unknown = [s for s in cfg.tune.spaces if s not in ACTION_SPACE_NAMES]
-        _require(len(cfg.tune.spaces) >= 1 and not unknown,
-                 f"tune.spaces={list(cfg.tune.spaces)} must name at least one action space (unknown: {unknown}); valid: {', '.join(ACTION_SPACE_NAMES)}")
-        _require(cfg.tune.frames >= 1, f"tune.frames={cfg.tune.frames} must be >= 1 (each trial's budget per space)")
-    bad = [stage for stage in list(cfg.stages) + list(cfg.sweep.finish_stages) if stage not in STAGES]
-    _require(not bad, f"stages={list(cfg.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
+    def check(self) -> None:
+        """Every section's own check, then the checks that span sections."""
+        self.action_space.check()
+        for section in (self.controller, self.task, self.sim, self.dr, self.train, self.eval, self.real):
+            section.check()
+        if self.sweep.name == "tune":
+            self.tune.check()
+        stages = list(self.stages) + list(self.sweep.finish_stages)
+        _require(
+            self.real.backend == "twin" or "gap" not in stages,
+            f"the gap stage varies the twin's factors and needs real.backend=twin, not {self.real.backend!r}",
+        )
+        bad = [stage for stage in stages if stage not in STAGES]
+        _require(not bad, f"stages={list(self.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
 
 
 def validate(cfg: DictConfig) -> Config:
@@ -289,18 +340,90 @@ def validate(cfg: DictConfig) -> Config:
     try:
         merged = OmegaConf.merge(OmegaConf.structured(Config), cfg)
         typed: Config = OmegaConf.to_object(merged)
+        space = OmegaConf.to_container(merged.action_space, resolve=True) if merged.action_space is not None else None
     except OmegaConfBaseException as error:
         raise ConfigError(f"invalid config: {_describe(error)}") from error
-    _check(typed)
+    typed.action_space = action_space_config(space)
+    typed.check()
     return typed
 
 
-def _describe(error: OmegaConfBaseException) -> str:
+def action_space_config(node) -> ActionSpaceConfig:
+    """The action_space section as its base space's Params; an unknown base or key fails naming it."""
+    _require(node is not None, "action_space is missing; choose one with action_space=NAME")
+    base = node.get("base")
+    _one_of("action_space.base", base, tuple(SPACES.bases))
+    _one_of("action_space.integrator", node.get("integrator", "none"), tuple(INTEGRATORS))
+    schema = SPACES.schema(base)
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(schema), node)
+        return OmegaConf.to_object(merged)
+    except OmegaConfBaseException as error:
+        key = f"action_space.{error.full_key}" if error.full_key else "action_space"
+        if "not in" in str(error.msg):
+            raise ConfigError(unknown_key_message(key, base)) from error
+        raise ConfigError(f"invalid config: {_describe(error, key, schema)}") from error
+
+
+def _describe(error: OmegaConfBaseException, key: str | None = None, section=None) -> str:
     """OmegaConf's error as one line naming the key, the bad value and the type the schema wants."""
-    key = str(error.full_key or "")
+    key = key or str(error.full_key or "")
     if "not in" in str(error.msg) and key:  # an unknown key
         return unknown_key_message(key)
-    wanted, base = schema_type(key), key.split("[")[0]
+    wanted, base = schema_type(key, section), key.split("[")[0]
     value = f"={error.value!r}" if getattr(error, "value", None) is not None else ""
     need = "" if not wanted else f" must be {wanted}" if base == key else f" is not valid in {base}, which must be {wanted}"
     return f"{key}{value}{need} ({one_line(str(error.msg).splitlines()[0])})"
+
+
+def _section_fields(path: str, root=None) -> dict[str, dataclasses.Field] | None:
+    """The schema's fields under `path` ('' for the top level); None for a free-form section."""
+    node = root or Config
+    for part in [p for p in path.split(".") if p]:
+        fields = {f.name: f for f in dataclasses.fields(node)}
+        factory = fields[part].default_factory if part in fields else None
+        if not dataclasses.is_dataclass(factory):
+            return None
+        node = factory
+    return {f.name: f for f in dataclasses.fields(node)}
+
+
+def schema_keys(path: str, base: str | None = None) -> list[str] | None:
+    """The keys the schema allows under `path` (action_space: those of base space `base`, or the
+    common ones); None where any key may go."""
+    if path == "action_space":
+        return [f.name for f in dataclasses.fields(SPACES.schema(base) if base in SPACES.bases else ActionSpaceConfig)]
+    fields = _section_fields(path)
+    return None if fields is None else list(fields)
+
+
+def unknown_key_message(full_key: str, base: str | None = None) -> str:
+    """`full_key` is not in the schema: say so, with the keys its section has."""
+    parent, _, _ = full_key.rpartition(".")
+    keys = schema_keys(parent, base)
+    where = f"keys of {parent}" if parent else "top-level keys"
+    if parent == "action_space":
+        where = f"keys of action_space ({base})" if base in SPACES.bases else "keys of every action space"
+    text = f"{full_key} is not a config key"
+    if keys:
+        text += f"; {where}: {', '.join(keys)}"
+    if parent == "action_space" and base not in SPACES.bases:
+        common = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
+        own = {b: [f.name for f in dataclasses.fields(cls.Params) if f.name not in common] for b, cls in SPACES.bases.items()}
+        text += "; and each base space's own: " + "; ".join(f"{b}: {', '.join(k) or '-'}" for b, k in own.items())
+    return text
+
+
+def schema_type(full_key: str, section=None) -> str | None:
+    """The schema's type of a key as written here (e.g. 'list[float]'); list indices are dropped."""
+    parts = [p for p in re.sub(r"\[\d+\]", "", full_key).split(".") if p]
+    if section is not None:  # the key lies in `section`, the dataclass of its first part
+        parts, root = parts[1:], section
+    else:
+        root = Config
+    if not parts:
+        return None
+    fields = _section_fields(".".join(parts[:-1]), root)
+    if fields is None or parts[-1] not in fields:
+        return None
+    return re.sub(r"Optional\[(.*)\]", r"\1 or null", str(fields[parts[-1]].type))

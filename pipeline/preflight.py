@@ -180,7 +180,7 @@ def _check_checkpoint(cfg: Config, names: list[str], run_dir: Path) -> None:
         from pipeline import checkpoint
 
         saved = checkpoint.load(path)["fingerprint"]
-        from pipeline.stages.train import fingerprint
+        from pipeline.rl.ppo import fingerprint
 
         if saved != fingerprint(cfg):
             raise UserError(f"{run_dir} holds a checkpoint of another setup (task, action space, controller, sim, dr, seed "

@@ -147,7 +147,7 @@ def for_run(run_dir: Path, tracking, stages: list[str]) -> str:
 
 def for_sweep(sweep_dir: Path, tracking) -> str:
     """The summary of a multirun: its jobs' runs (the finishing phase's errors with them)."""
-    from pipeline.callbacks import outcomes
+    from pipeline.runner import outcomes
 
     by_run: dict[str, list[dict]] = {}
     for outcome in outcomes(sweep_dir):

@@ -34,11 +34,10 @@ def space_run(overrides: list[str], space: str, root: Path, frames: int) -> list
                         "sweep.name=none"]
 
 
-def run_trial(dcfg: DictConfig) -> float:
+def run_trial(dcfg: DictConfig, sweep_dir: Path) -> float:
     from hydra import compose
 
-    from pipeline.callbacks import record_outcome
-    from pipeline.cli import run_stages
+    from pipeline.runner import record_outcome, run_stages
 
     number = HydraConfig.get().job.num
     root = Path(dcfg.paths.root) / TRIAL_DIR.format(task=dcfg.task.name, number=number)
@@ -49,7 +48,7 @@ def run_trial(dcfg: DictConfig) -> float:
         for space in dcfg.tune.spaces:
             cfg = compose(config_name="config", overrides=space_run(overrides, space, root, int(dcfg.tune.frames)))
             run_dir = run_stages(cfg)
-            record_outcome(f"trial{number} {space}", run_dir, None)  # the sweep's summary lists every space run
+            record_outcome(f"trial{number} {space}", run_dir, None, sweep_dir)  # the sweep's summary lists every space run
             scores[space] = metrics.success_rate(pd.read_parquet(run_dir / "eval_sim.parquet"))
             trial.log({f"sr_sim/{space}": scores[space]})
         objective = statistics.fmean(scores.values())

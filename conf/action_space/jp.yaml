@@ -1,11 +1,6 @@
-# jp: Joint position: q_d = s(a) over the joint range; dq_d is q_d's difference at the controller rate.
-# Every key is read for every space; a key a space does not use is kept for a complete, uniform schema.
+# jp: joint position: q_d = s(a) over the joint range; dq_d is q_d's difference at the controller rate.
+defaults:
+  - _base
+  - _self_
 name: jp
 base: jp
-integrator: none
-c: 1.0                      # delta step bound, in units of the bound of dv/dt (jp: dq_max, jv: ddq_max, cp: v, cv: a)
-velocity_fraction: 0.5      # velocity limit of jv/cv/cp (and IK output) as a fraction of Franka's
-torque_fraction: 0.5        # jt: torque range as a fraction of Franka's tau_max
-position_min: [0.2, -0.6, 0.0]   # cp: position target box, m (robot base frame)
-position_max: [0.8, 0.6, 0.8]
-pose_gain: 5.0              # cp: K_p, 1/s

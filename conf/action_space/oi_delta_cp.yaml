@@ -1,12 +1,7 @@
-# oi_delta_cp: Cartesian pose: x_d = s(a) (position in a box, 6D rotation); dx_d = K_p (x_d - x); then as cv.
-# One-step integrator: v_d = clip(v + c a dt), v the feedback measured now.
-# Every key is read for every space; a key a space does not use is kept for a complete, uniform schema.
+# oi_delta_cp: cp with the one-step integrator: v_d = clip(v + c a dt), v the feedback measured now.
+defaults:
+  - cp
+  - _self_
 name: oi_delta_cp
-base: cp
 integrator: one_step
 c: 6.0                      # the offset x_d - x realises the twist K_p (x_d - x): c = velocity_fraction / (pose_gain dt) = 0.5 * 60 / 5 reaches cp's velocity bound
-velocity_fraction: 0.5      # velocity limit of jv/cv/cp (and IK output) as a fraction of Franka's
-torque_fraction: 0.5        # jt: torque range as a fraction of Franka's tau_max
-position_min: [0.2, -0.6, 0.0]   # cp: position target box, m (robot base frame)
-position_max: [0.8, 0.6, 0.8]
-pose_gain: 5.0              # cp: K_p, 1/s

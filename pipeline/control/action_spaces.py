@@ -1,35 +1,39 @@
-"""The 13 action spaces: 5 base spaces x {no integrator, one-step, multi-step}, minus the deltas of JT.
+"""The action spaces: a base space (what the control variable v is) composed with an integrator (how an
+action a in [-1, 1]^k becomes a target v_d of it).
 
-A base space says what its control variable v is and how a target v_d of it becomes a command for
-the joint impedance controller:
+A base space is one class registered in `SPACES`: it declares its label, domain, order, whether its
+target is absolute, and its parameters (a `Params` dataclass, one `param` per field with a one-line
+doc and its check). Everything else derives from the registry: the names, the factory, the config
+schema of `action_space`, the report's taxonomy and the trajectory docs. Integrators:
 
-    limits()           v_min, v_max (arrays of the space's dimension)
-    feedback(fb)       v measured now
-    command(v_d, fb)   JointCommand for the next policy step
-    rate_bound()       the bound of dv/dt that the delta spaces' constant c is expressed in
+    none        v_d = s(a), s mapping [-1, 1] onto [v_min, v_max]
+    one_step    v_d = clip(v + c a dt)        (v: the feedback measured now)
+    multi_step  v_d = clip(v_d_prev + c a dt) (reset sets v_d_prev = v)
 
-An integrator says how a policy action a in [-1, 1]^k becomes v_d:
-
-    NoIntegrator       v_d = s(a), s mapping [-1, 1] onto [v_min, v_max]
-    OneStepIntegrator  v_d = clip(v + c a dt)        (v: the feedback measured now)
-    MultiStepIntegrator v_d = clip(v_d_prev + c a dt) (reset sets v_d_prev = v)
-
-`ActionSpace` composes the two. Everything is batched over N worlds and free of simulator calls, so
-the same objects drive the training simulation, the twin and a real robot.
+Everything is batched over N worlds and free of simulator calls, so the same objects drive the
+training simulation, the twin and a real robot.
 """
+
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+import contextlib
+import dataclasses
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar, Literal, Optional
 
 import numpy as np
+from omegaconf import MISSING
 
 from pipeline.control import rotations
 from pipeline.control.ik import joint_velocity_for_twist
+from pipeline.errors import ConfigError
 from pipeline.robot.kinematics import EndEffectorState
 from pipeline.robot.limits import CARTESIAN, JOINT, N_JOINTS, Q_DEFAULT
 
 CommandMode = Literal["position", "velocity", "torque"]
+Domain = Literal["joint", "cartesian"]
+Order = Literal["position", "velocity", "torque"]
 
 
 @dataclass
@@ -41,19 +45,23 @@ class Feedback:
     tau: np.ndarray  # (N, 7) Nm: last applied joint torque without gravity compensation
     ee: EndEffectorState  # pose and Jacobian at q
 
-    def select(self, rows) -> "Feedback":
+    def select(self, rows) -> Feedback:
         """The feedback of some worlds (a mask or indices), as copies."""
         return Feedback(self.q[rows], self.dq[rows], self.tau[rows], self.ee.select(rows))
 
-    def with_rows(self, rows, fresh: "Feedback") -> "Feedback":
+    def with_rows(self, rows, fresh: Feedback) -> Feedback:
         """A copy with the given worlds' rows replaced by `fresh` (rows for those worlds only)."""
+
         def merged(old, new):
             out = old.copy()
             out[rows] = new
             return out
 
-        ee = EndEffectorState(merged(self.ee.position, fresh.ee.position), merged(self.ee.rotation, fresh.ee.rotation),
-                              merged(self.ee.jacobian, fresh.ee.jacobian))
+        ee = EndEffectorState(
+            merged(self.ee.position, fresh.ee.position),
+            merged(self.ee.rotation, fresh.ee.rotation),
+            merged(self.ee.jacobian, fresh.ee.jacobian),
+        )
         return Feedback(merged(self.q, fresh.q), merged(self.dq, fresh.dq), merged(self.tau, fresh.tau), ee)
 
 
@@ -65,13 +73,6 @@ class JointCommand:
     value: np.ndarray  # (N, 7)
 
 
-def _as_joint_vector(value, name) -> np.ndarray:
-    array = np.broadcast_to(np.asarray(value, dtype=np.float64), (N_JOINTS,)).copy()
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
-
-
 def _limit_joint_velocity(dq_d: np.ndarray, dq_limit: np.ndarray) -> np.ndarray:
     """Scale each world's joint velocity uniformly into the limit box: the direction (and so the
     Cartesian direction of motion) is kept, unlike per-joint clipping."""
@@ -79,10 +80,92 @@ def _limit_joint_velocity(dq_d: np.ndarray, dq_limit: np.ndarray) -> np.ndarray:
     return dq_d / np.maximum(ratio, 1.0)
 
 
+# The config schema ---------------------------------------------------------------------------------
+Check = Callable[[Any], Optional[str]]
+
+
+def param(doc: str, check: Check | None = None, default: Any = MISSING) -> Any:
+    """A base space's parameter: a field of its `Params` with a one-line doc and a check that returns
+    what is wrong with a value (None when it is valid)."""
+    return field(default=default, metadata={"doc": doc, "check": check})
+
+
+def positive(value) -> str | None:
+    return None if value > 0 else "must be > 0"
+
+
+def fraction(value) -> str | None:
+    return None if 0 < value <= 1 else "must be in (0, 1]"
+
+
+def point(value) -> str | None:
+    return None if len(value) == 3 else f"must have 3 values, got {len(value)}"
+
+
+@dataclass
+class ActionSpaceConfig:
+    """The keys every action space has (conf/action_space/_base.yaml); a base space's `Params`
+    subclass adds its own. Validated by `check()`, built by `SPACES.build`."""
+
+    name: str = param("the space: the integrator's prefix + the base space's name")
+    base: str = param("the base space, a name registered in SPACES")
+    integrator: str = param("none, one_step or multi_step", default="none")
+    c: Optional[float] = param(
+        "delta spaces only: the step bound in units of the base space's bound of dv/dt", default=None
+    )
+
+    def params(self) -> dict[str, Any]:
+        """The base space's own parameters (the fields its Params adds), by name."""
+        common = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in common}
+
+    def check(self) -> None:
+        base = SPACES.bases[self.base]
+        if self.integrator not in base.integrators:
+            raise ConfigError(
+                f"action_space.integrator={self.integrator!r} is not available for {self.base}; "
+                f"valid: {', '.join(base.integrators)}"
+            )
+        prefix = INTEGRATORS[self.integrator].prefix
+        if self.name != prefix + self.base:
+            raise ConfigError(
+                f"action_space.name={self.name!r} does not match base={self.base!r} with "
+                f"integrator={self.integrator!r} (that is {prefix + self.base!r})"
+            )
+        if self.integrator == "none" and self.c is not None:
+            raise ConfigError(f"action_space.c={self.c!r} is read by the delta spaces only, not by {self.name}")
+        if self.integrator != "none" and (self.c is None or self.c <= 0):
+            raise ConfigError(f"action_space.c={self.c!r} must be > 0")
+        for f in dataclasses.fields(self):
+            check = f.metadata.get("check")
+            problem = check(getattr(self, f.name)) if check else None
+            if problem:
+                raise ConfigError(f"action_space.{f.name}={getattr(self, f.name)!r} {problem}")
+
+
+# Base spaces ---------------------------------------------------------------------------------------
 class BaseSpace:
-    name: str
-    mode: CommandMode
-    dim: int
+    """What the control variable v is, its limits, its feedback and how v_d becomes a joint command.
+
+    A subclass declares the class attributes below and its `Params`, and overrides `limits`,
+    `feedback` and `rate_bound` (and `command` if v is not a joint position, velocity or torque)."""
+
+    name: ClassVar[str]  # conf/action_space/<name>.yaml for the space without integrator
+    label: ClassVar[str]  # the paper's label, e.g. "JV"
+    domain: ClassVar[Domain]
+    order: ClassVar[Order]  # of the control variable
+    absolute: ClassVar[bool]  # s(a) is an absolute target: a = s^-1(v) holds the robot, not a = 0
+    variable: ClassVar[str]  # what v is, with units (the trajectory docs)
+    mode: ClassVar[CommandMode]  # the joint command it ends in
+    dim: ClassVar[int]
+    integrators: ClassVar[tuple[str, ...]] = ("none", "one_step", "multi_step")
+    panel: ClassVar[Optional[str]] = None  # the base space whose ER panel it is drawn in (None: its own)
+    Params: ClassVar[type[ActionSpaceConfig]] = ActionSpaceConfig
+
+    @classmethod
+    def from_config(cls, params: ActionSpaceConfig, controller) -> BaseSpace:
+        """The space for a validated config; `controller` is the ControllerConfig (IK gains)."""
+        return cls(**params.params())
 
     def limits(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -109,8 +192,8 @@ class BaseSpace:
         return centre + a * np.where(a >= 0, above, below)
 
     def _scale_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """centre, v_max - centre and centre - v_min, computed once: a space's limits are fixed at
-        construction, and at N = 1 (a single Gymnasium env) their five array operations a step count."""
+        """centre, v_max - centre and centre - v_min, computed once (the limits are fixed at
+        construction; at N = 1 their array operations a step count)."""
         parts = self.__dict__.get("_scale_parts_cache")
         if parts is None:
             low, high = self.limits()
@@ -123,7 +206,11 @@ class BaseSpace:
         low, high = self.limits()
         centre = self.centre()
         above, below = high - centre, centre - low
-        return np.where(v >= centre, (v - centre) / np.where(above > 0, above, 1.0), (v - centre) / np.where(below > 0, below, 1.0))
+        return np.where(
+            v >= centre,
+            (v - centre) / np.where(above > 0, above, 1.0),
+            (v - centre) / np.where(below > 0, below, 1.0),
+        )
 
     def clip(self, v_d: np.ndarray) -> np.ndarray:
         low, high = self.limits()
@@ -134,35 +221,101 @@ class BaseSpace:
         return self.clip(reference + delta)
 
 
-class JointTorque(BaseSpace):
-    """JT: tau = s(a) (+ g(q), added by the backend); no feedback loop outside the policy."""
+class Registry:
+    """The base spaces by name, in the paper's row order; the action space names derive from it."""
 
-    name, mode, dim = "jt", "torque", N_JOINTS
+    def __init__(self) -> None:
+        self.bases: dict[str, type[BaseSpace]] = {}
 
-    def __init__(self, torque_fraction: float = 1.0):
-        self.tau_limit = torque_fraction * JOINT.tau_max
+    def register(self, cls: type[BaseSpace]) -> type[BaseSpace]:
+        """Class decorator: add a base space (its declarations are checked here)."""
+        for attribute in ("name", "label", "domain", "order", "absolute", "variable", "mode", "dim"):
+            if attribute not in dir(cls):
+                raise TypeError(f"{cls.__name__} must declare {attribute!r} to be registered")
+        if cls.domain not in ("joint", "cartesian") or cls.order not in ("position", "velocity", "torque"):
+            raise TypeError(f"{cls.__name__}: domain={cls.domain!r}, order={cls.order!r} are not valid")
+        if cls.name in self.bases and self.bases[cls.name] is not cls:
+            raise TypeError(f"a base space named {cls.name!r} is registered already")
+        for f in dataclasses.fields(cls.Params):
+            if not f.metadata.get("doc"):
+                raise TypeError(f"{cls.__name__}.Params.{f.name} needs a one-line doc (declare it with param())")
+        self.bases[cls.name] = cls
+        return cls
 
-    def limits(self):
-        return -self.tau_limit, self.tau_limit
+    @contextlib.contextmanager
+    def added(self, cls: type[BaseSpace]):
+        """The registry with `cls` added for the duration of a with block (tests, experiments)."""
+        self.register(cls)
+        try:
+            yield cls
+        finally:
+            self.bases.pop(cls.name, None)
 
-    def feedback(self, fb):
-        return fb.tau
+    def names(self) -> tuple[str, ...]:
+        """Every action space: each base space with each integrator it allows, family by family."""
+        return tuple(INTEGRATORS[i].prefix + b for b, cls in self.bases.items() for i in cls.integrators)
 
-    def rate_bound(self):
-        return JOINT.dtau_max
+    def split(self, name: str) -> tuple[str, str] | None:
+        """(base, integrator) of an action space name, or None when it is not registered."""
+        for base, cls in self.bases.items():
+            for integrator in cls.integrators:
+                if INTEGRATORS[integrator].prefix + base == name:
+                    return base, integrator
+        return None
+
+    def describe(self, name: str) -> dict:
+        """The report's taxonomy of a space: family, variant, domain, order, label (None where it is
+        not registered: an old run of a space since removed lands in no group)."""
+        parts = self.split(name)
+        if parts is None:
+            return {"family": name, "variant": "base", "domain": None, "order": None, "label": name.upper()}
+        base, integrator = parts
+        cls, integ = self.bases[base], INTEGRATORS[integrator]
+        return {
+            "family": base,
+            "variant": integ.variant,
+            "domain": cls.domain,
+            "order": cls.order,
+            "label": integ.label + cls.label,
+        }
+
+    def panels(self) -> tuple[tuple[str, tuple[str, ...]], ...]:
+        """The ER figure's panels: (title, families), one per base space that has no `panel` of its
+        own, the spaces that name it drawn in it."""
+        result = []
+        for name, cls in self.bases.items():
+            if cls.panel is None:
+                guests = [b for b, other in self.bases.items() if other.panel == name]
+                family = " family" if len(cls.integrators) > 1 else ""
+                title = f"{cls.label}{family}" + "".join(f" and {self.bases[g].label}" for g in guests)
+                result.append((title, (name, *guests)))
+        return tuple(result)
+
+    def schema(self, base: str) -> type[ActionSpaceConfig]:
+        return self.bases[base].Params
+
+    def build(self, config: ActionSpaceConfig, controller, dt: float) -> ActionSpace:
+        """The action space of a validated config."""
+        base = self.bases[config.base].from_config(config, controller)
+        c = 1.0 if config.c is None else config.c
+        return ActionSpace(base, INTEGRATORS[config.integrator], c, dt)
 
 
+SPACES = Registry()
+
+
+@SPACES.register
 class JointPosition(BaseSpace):
     """JP: q_d = s(a) over the joint range; dq_d is q_d's difference at the controller rate."""
 
-    name, mode, dim = "jp", "position", N_JOINTS
+    name, label, domain, order, absolute = "jp", "JP", "joint", "position", True
+    variable, mode, dim = "joint positions q, rad", "position", N_JOINTS
 
     def limits(self):
         return JOINT.q_min, JOINT.q_max
 
     def centre(self):
-        # q_def, where episodes start: the joint range's middle lies 0.79 rad from it in joints 2, 4 and 7,
-        # so a fresh policy would first throw the arm there.
+        # q_def, where episodes start: the range's middle lies 0.79 rad from it in joints 2, 4 and 7.
         return Q_DEFAULT
 
     def feedback(self, fb):
@@ -172,10 +325,16 @@ class JointPosition(BaseSpace):
         return JOINT.dq_max
 
 
+@SPACES.register
 class JointVelocity(BaseSpace):
     """JV: dq_d = s(a) within a fraction of Franka's velocity limits; q_d integrates it."""
 
-    name, mode, dim = "jv", "velocity", N_JOINTS
+    name, label, domain, order, absolute = "jv", "JV", "joint", "velocity", False
+    variable, mode, dim = "joint velocities dq, rad/s", "velocity", N_JOINTS
+
+    @dataclass
+    class Params(ActionSpaceConfig):
+        velocity_fraction: float = param("velocity limit as a fraction of Franka's dq_max", fraction)
 
     def __init__(self, velocity_fraction: float = 1.0):
         self.dq_limit = velocity_fraction * JOINT.dq_max
@@ -190,49 +349,93 @@ class JointVelocity(BaseSpace):
         return JOINT.ddq_max
 
 
-class CartesianVelocity(BaseSpace):
-    """CV: twist (linear velocity, intrinsic XYZ Euler rates) -> dq_d by damped pseudo-inverse IK
-    with a null-space pull to q_def, then as JV."""
+@SPACES.register
+class JointTorque(BaseSpace):
+    """JT: tau = s(a) (+ g(q), added by the backend); no feedback loop outside the policy."""
 
-    name, mode, dim = "cv", "velocity", 6
+    name, label, domain, order, absolute = "jt", "JT", "joint", "torque", False
+    variable, mode, dim = "joint torque without gravity, Nm", "torque", N_JOINTS
+    integrators = ("none",)
+    panel = "jp"  # the paper draws JT beside the JP family
 
-    def __init__(self, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05):
-        self.twist_limit = velocity_fraction * np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 3)
-        self.dq_limit = velocity_fraction * JOINT.dq_max
-        self.nullspace_gain, self.ik_damping = nullspace_gain, ik_damping
+    @dataclass
+    class Params(ActionSpaceConfig):
+        torque_fraction: float = param("torque range as a fraction of Franka's tau_max", fraction)
+
+    def __init__(self, torque_fraction: float = 1.0):
+        self.tau_limit = torque_fraction * JOINT.tau_max
 
     def limits(self):
-        return -self.twist_limit, self.twist_limit
+        return -self.tau_limit, self.tau_limit
 
     def feedback(self, fb):
-        twist = rotations.matvec(fb.ee.jacobian, fb.dq)
-        return np.concatenate([twist[:, :3], rotations.euler_rates(rotations.euler_xyz(fb.ee.rotation), twist[:, 3:])], axis=-1)
+        return fb.tau
 
     def rate_bound(self):
-        return np.array([CARTESIAN.a_trans] * 3 + [CARTESIAN.a_rot] * 3)
-
-    def command(self, v_d, fb):
-        omega = rotations.matvec(rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
-        return self._joint_velocity(np.concatenate([v_d[:, :3], omega], axis=-1), fb)
-
-    def _joint_velocity(self, twist, fb) -> JointCommand:
-        dq_d = joint_velocity_for_twist(fb.ee.jacobian, twist, fb.q, Q_DEFAULT, self.nullspace_gain, self.ik_damping)
-        return JointCommand("velocity", _limit_joint_velocity(dq_d, self.dq_limit))
+        return JOINT.dtau_max
 
 
-class CartesianPosition(CartesianVelocity):
-    """CP: pose target (position in a workspace box, 6D rotation) -> twist = K_p (x_d - x), clipped to
-    the Cartesian velocity limits, then as CV."""
+@functools.cache
+def default_tool_pose() -> np.ndarray:
+    """The tool's pose at q_def as CP's control variable: position (3) and 6D rotation (6)."""
+    from pipeline.robot.kinematics import PandaKinematics
+    from pipeline.robot.model import load_scene
 
-    name, mode, dim = "cp", "velocity", 9
+    tool = PandaKinematics(load_scene("reach", 1.0 / 120))(Q_DEFAULT)
+    return np.concatenate([tool.position[0], rotations.to_6d(tool.rotation)[0]])
 
-    def __init__(self, position_min, position_max, pose_gain=5.0, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05,
-                 default_pose: np.ndarray | None = None):
-        super().__init__(velocity_fraction, nullspace_gain, ik_damping)
+
+@SPACES.register
+class CartesianPosition(BaseSpace):
+    """CP: pose target (position in a workspace box, 6D rotation) -> twist = K_p (x_d - x), clipped
+    to the Cartesian velocity limits, then as CV."""
+
+    name, label, domain, order, absolute = "cp", "CP", "cartesian", "position", True
+    variable = "end-effector position (m) and 6D rotation (first two columns of R)"
+    mode, dim = "velocity", 9
+
+    @dataclass
+    class Params(ActionSpaceConfig):
+        velocity_fraction: float = param("Cartesian and IK joint velocity limit as a fraction of Franka's", fraction)
+        position_min: list[float] = param("lower corner of the position target box, m (robot base frame)", point)
+        position_max: list[float] = param("upper corner of the position target box, m", point)
+        pose_gain: float = param("K_p of the twist K_p (x_d - x), 1/s", positive)
+
+        def check(self) -> None:
+            super().check()
+            if not all(lo < hi for lo, hi in zip(self.position_min, self.position_max)):
+                raise ConfigError(
+                    f"action_space.position_min={list(self.position_min)} and position_max="
+                    f"{list(self.position_max)} must be 3 values each with min < max"
+                )
+
+    @classmethod
+    def from_config(cls, params, controller):
+        return cls(
+            params.position_min,
+            params.position_max,
+            params.pose_gain,
+            params.velocity_fraction,
+            controller.nullspace_gain,
+            controller.ik_damping,
+            default_pose=default_tool_pose(),
+        )
+
+    def __init__(
+        self,
+        position_min,
+        position_max,
+        pose_gain=5.0,
+        velocity_fraction=1.0,
+        nullspace_gain=1.0,
+        ik_damping=0.05,
+        default_pose: np.ndarray | None = None,
+    ):
+        self._ik = CartesianVelocity(velocity_fraction, nullspace_gain, ik_damping)
+        self.twist_limit = self._ik.twist_limit
         self.position_min, self.position_max = np.asarray(position_min, float), np.asarray(position_max, float)
         self.pose_gain = pose_gain
-        # s(0): the tool's pose at q_def (position, 6D rotation), clipped into the limits; the middle
-        # of the 6D box is the zero vector, which is no rotation at all.
+        # s(0): the tool's pose at q_def, clipped into the limits (the 6D box's middle is no rotation).
         low, high = self.limits()
         self.default_pose = np.clip(np.asarray(default_pose, float), low, high) if default_pose is not None else None
 
@@ -260,10 +463,9 @@ class CartesianPosition(CartesianVelocity):
         return rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0))
 
     def advance(self, reference, delta):
-        # Gram-Schmidt in clip() can move a 6D entry up to about twice as far as its delta. Limit the
-        # rotation step (geodesically, from the reference rotation) to the largest |delta| of the 6D
-        # entries: every entry then moves at most that far, and the orientation target turns at most at
-        # c * v_rot, as the step bound says.
+        # Gram-Schmidt in clip() can move a 6D entry about twice as far as its delta: limit the
+        # rotation step (geodesically, from the reference) to the largest |delta| of the 6D entries,
+        # so the orientation target turns at most at c * v_rot.
         target = reference + delta
         r_ref = rotations.from_6d(reference[:, 3:])
         step = rotations.log_map(self._clip_rotation(target) @ rotations.transposed(r_ref))
@@ -278,13 +480,59 @@ class CartesianPosition(CartesianVelocity):
             [v_d[:, :3] - fb.ee.position, rotations.log_map(rotation_d @ rotations.transposed(fb.ee.rotation))], axis=-1
         )
         twist = np.clip(self.pose_gain * error, -self.twist_limit, self.twist_limit)
-        return self._joint_velocity(twist, fb)
+        return self._ik.joint_velocity(twist, fb)
 
 
+@SPACES.register
+class CartesianVelocity(BaseSpace):
+    """CV: twist (linear velocity, intrinsic XYZ Euler rates) -> dq_d by damped pseudo-inverse IK
+    with a null-space pull to q_def, then as JV."""
+
+    name, label, domain, order, absolute = "cv", "CV", "cartesian", "velocity", False
+    variable = "end-effector linear velocity (m/s) and intrinsic XYZ Euler rates (rad/s)"
+    mode, dim = "velocity", 6
+
+    @dataclass
+    class Params(ActionSpaceConfig):
+        velocity_fraction: float = param("Cartesian and IK joint velocity limit as a fraction of Franka's", fraction)
+
+    @classmethod
+    def from_config(cls, params, controller):
+        return cls(params.velocity_fraction, controller.nullspace_gain, controller.ik_damping)
+
+    def __init__(self, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05):
+        self.twist_limit = velocity_fraction * np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 3)
+        self.dq_limit = velocity_fraction * JOINT.dq_max
+        self.nullspace_gain, self.ik_damping = nullspace_gain, ik_damping
+
+    def limits(self):
+        return -self.twist_limit, self.twist_limit
+
+    def feedback(self, fb):
+        twist = rotations.matvec(fb.ee.jacobian, fb.dq)
+        euler = rotations.euler_xyz(fb.ee.rotation)
+        return np.concatenate([twist[:, :3], rotations.euler_rates(euler, twist[:, 3:])], axis=-1)
+
+    def rate_bound(self):
+        return np.array([CARTESIAN.a_trans] * 3 + [CARTESIAN.a_rot] * 3)
+
+    def command(self, v_d, fb):
+        omega = rotations.matvec(rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+        return self.joint_velocity(np.concatenate([v_d[:, :3], omega], axis=-1), fb)
+
+    def joint_velocity(self, twist, fb) -> JointCommand:
+        """The joint velocity command realising a twist (linear velocity, angular velocity)."""
+        dq_d = joint_velocity_for_twist(fb.ee.jacobian, twist, fb.q, Q_DEFAULT, self.nullspace_gain, self.ik_damping)
+        return JointCommand("velocity", _limit_joint_velocity(dq_d, self.dq_limit))
+
+
+# Integrators ---------------------------------------------------------------------------------------
 class Integrator:
     """How an action becomes a target of the base space's control variable."""
 
-    prefix = ""
+    prefix = ""  # of the action space's name
+    label = ""  # of its label
+    variant = "base"  # the report's variant
     needs_feedback = False  # whether target() reads the measured v (computing it costs IK-level work)
 
     def __init__(self, base: BaseSpace, c: float, dt: float):
@@ -309,7 +557,7 @@ class NoIntegrator(Integrator):
 
 
 class OneStepIntegrator(Integrator):
-    prefix = "oi_delta_"
+    prefix, label, variant = "oi_delta_", "OIΔ", "oi"
     needs_feedback = True
 
     def target(self, a, v):
@@ -317,10 +565,17 @@ class OneStepIntegrator(Integrator):
 
 
 class MultiStepIntegrator(Integrator):
-    prefix = "mi_delta_"
+    prefix, label, variant = "mi_delta_", "MIΔ", "mi"
 
     def target(self, a, v):
         return self.base.advance(self.previous, np.clip(a, -1.0, 1.0) * self.step_bound)
+
+
+INTEGRATORS: dict[str, type[Integrator]] = {
+    "none": NoIntegrator,
+    "one_step": OneStepIntegrator,
+    "multi_step": MultiStepIntegrator,
+}
 
 
 class ActionSpace:
@@ -347,6 +602,12 @@ class ActionSpace:
     def feedback(self, fb: Feedback) -> np.ndarray:
         return self.base.feedback(fb)
 
+    def hold_action(self, fb: Feedback) -> np.ndarray:
+        """The action that asks to stay where the robot is: s^-1(v) for an absolute target, else 0."""
+        if self.base.absolute and isinstance(self.integrator, NoIntegrator):
+            return self.base.unscale(self.base.feedback(fb))
+        return np.zeros((fb.q.shape[0], self.dim))
+
     def reset(self, fb: Feedback, mask: np.ndarray | None = None) -> None:
         """Start the masked worlds (all by default) from their feedback; fb holds every world."""
         n = fb.q.shape[0]
@@ -368,10 +629,6 @@ class ActionSpace:
         return self.base.command(v_d, fb), v_d
 
 
-BASE_SPACES = {cls.name: cls for cls in (JointTorque, JointPosition, JointVelocity, CartesianPosition, CartesianVelocity)}
-INTEGRATORS = {"none": NoIntegrator, "one_step": OneStepIntegrator, "multi_step": MultiStepIntegrator}
-ACTION_SPACE_NAMES = tuple(
-    integrator.prefix + base
-    for integrator in INTEGRATORS.values()
-    for base in ("jp", "jv", "cp", "cv") + (("jt",) if integrator is NoIntegrator else ())
-)
+#: The base spaces by name (the registry's live dict) and the names of the built-in action spaces.
+BASE_SPACES = SPACES.bases
+ACTION_SPACE_NAMES = SPACES.names()

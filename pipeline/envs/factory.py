@@ -1,52 +1,27 @@
 """Build action spaces, tasks and environments from a validated `Config`."""
 from __future__ import annotations
 
-import functools
-
 import mujoco
 import numpy as np
 
 from pipeline.config import Config
-from pipeline.control.action_spaces import (BASE_SPACES, INTEGRATORS, ActionSpace, CartesianPosition, CartesianVelocity,
-                                            JointTorque, JointVelocity)
-from pipeline.control import rotations
+from pipeline.control.action_spaces import SPACES, ActionSpace
 from pipeline.control.jic import JointImpedance
 from pipeline.envs.sim import SimBackend
-from pipeline.envs.tasks import Push, Reach, RewardScales, Task
+from pipeline.envs.tasks import Push, Reach, Task
 from pipeline.envs.vec_env import ObjectRandomization, PandaVecEnv
 from pipeline.robot.kinematics import PandaKinematics
-from pipeline.robot.limits import Q_DEFAULT
 from pipeline.robot.model import JointDynamics, load_scene
 
 
-@functools.cache
-def default_tool_pose() -> np.ndarray:
-    """The tool's pose at q_def as CP's control variable: position (3) and 6D rotation (6)."""
-    tool = PandaKinematics(load_scene("reach", 1.0 / 120))(Q_DEFAULT)
-    return np.concatenate([tool.position[0], rotations.to_6d(tool.rotation)[0]])
-
-
 def make_action_space(cfg: Config) -> ActionSpace:
-    a, c = cfg.action_space, cfg.controller
-    base_cls = BASE_SPACES[a.base]
-    if base_cls is JointTorque:
-        base = JointTorque(a.torque_fraction)
-    elif base_cls is JointVelocity:
-        base = JointVelocity(a.velocity_fraction)
-    elif base_cls is CartesianVelocity:
-        base = CartesianVelocity(a.velocity_fraction, c.nullspace_gain, c.ik_damping)
-    elif base_cls is CartesianPosition:
-        base = CartesianPosition(a.position_min, a.position_max, a.pose_gain, a.velocity_fraction, c.nullspace_gain, c.ik_damping,
-                                 default_pose=default_tool_pose())
-    else:
-        base = base_cls()
-    return ActionSpace(base, INTEGRATORS[a.integrator], a.c, 1.0 / cfg.sim.policy_hz)
+    """The configured action space, built by its registered base space."""
+    return SPACES.build(cfg.action_space, cfg.controller, 1.0 / cfg.sim.policy_hz)
 
 
 def make_task(cfg: Config) -> Task:
     t = cfg.task
-    scales = RewardScales(**{k: float(v) for k, v in vars(t.rewards).items()})
-    common = dict(rewards_=scales, success_epsilon=t.success_epsilon, goal_low=t.goal_low, goal_high=t.goal_high, init_noise=t.init_noise)
+    common = dict(rewards_=t.rewards, success_epsilon=t.success_epsilon, goal_low=t.goal_low, goal_high=t.goal_high, init_noise=t.init_noise)
     if t.name == "reach":
         return Reach(**common)
     return Push(**common, object_low=t.object_low, object_high=t.object_high, object_half_size=t.object_half_size,

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.config import RewardConfig
 from pipeline.envs import rewards
 from pipeline.robot.limits import JOINT, Q_DEFAULT
 
@@ -30,28 +31,13 @@ class EpisodeStart:
     obj: np.ndarray | None = None  # (n, 3)
 
 
-@dataclass(frozen=True)
-class RewardScales:
-    distance: float
-    length_scale: float
-    exact: float
-    exact_epsilon: float
-    velocity: float
-    smoothness: float
-    neutral: float
-    limit: float
-    push: float = 0.0
-    collision: float = 0.0
-    collision_height: float = 0.02
-
-
 class Task:
     name: str
     obs_dim: int
     has_object: bool = False
     reward_names: tuple[str, ...]  # the keys of reward_terms(), in order
 
-    def __init__(self, rewards_: RewardScales, success_epsilon: float, goal_low, goal_high, init_noise: float):
+    def __init__(self, rewards_: RewardConfig, success_epsilon: float, goal_low, goal_high, init_noise: float):
         self.scales = rewards_
         self.success_epsilon = success_epsilon
         self.goal_low, self.goal_high = np.asarray(goal_low, float), np.asarray(goal_high, float)

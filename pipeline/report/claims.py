@@ -25,12 +25,19 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from pipeline.control.action_spaces import SPACES
 from pipeline.report.collect import describe_space, space_label, space_sort_key, task_sort_key
 from pipeline.report.tables import COLUMNS
 
 SUPPORTED, NOT_SUPPORTED, INSUFFICIENT = "supported", "not supported", "insufficient data"
 ERROR = "error"
-FAMILIES = ("jp", "jv", "cp", "cv")
+
+
+
+def delta_families() -> tuple[str, ...]:
+    """The base spaces that have delta variants (the registry's), whose variants the claims compare."""
+    return tuple(base for base, cls in SPACES.bases.items() if len(cls.integrators) > 1)
+
 
 #: Kendall's tau-b below this is "the ordering does not carry over" (without ties: fewer than
 #: three in four pairs of spaces keep their order).
@@ -184,7 +191,7 @@ def _variant_pairs(runs: pd.DataFrame, metric: str, first: str, second: str, bet
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
         values = space_values(runs, metric, task, evaluated)
-        for family in FAMILIES:
+        for family in delta_families():
             a, b = _name(family, first), _name(family, second)
             if a in values and b in values:
                 key = f"{task} {family.upper()}"
@@ -374,7 +381,7 @@ def mi_delta_worst_in_sim(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
         values = space_values(runs, "er_auc", task, evaluated=False)
-        for family in FAMILIES:
+        for family in delta_families():
             trio = [_name(family, v) for v in ("base", "oi", "mi")]
             if all(s in values for s in trio):
                 key = f"{task} {family.upper()}"
@@ -494,7 +501,7 @@ def mi_ote_below_base(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
         values = space_values(runs, "ote_rad", task)
-        for family in FAMILIES:
+        for family in delta_families():
             mi = _name(family, "mi")
             if mi in values and family in values:
                 key = f"{task} {family.upper()}"
@@ -562,7 +569,7 @@ def delta_transfers_better(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
         values = space_values(runs, "sr_real", task)
-        for family in FAMILIES:
+        for family in delta_families():
             for variant in ("oi", "mi"):
                 delta = _name(family, variant)
                 if delta in values and family in values:
@@ -584,9 +591,10 @@ def higher_order_transfers_better(runs):
        "Per task: the JV family's mean real SR > the CV family's, and the CP family's > the JP family's.")
 def jv_over_cv_and_cp_over_jp(runs):
     def decide(task):
-        families = group_values(space_values(runs, "sr_real", task), "family", FAMILIES)
+        named = ("jp", "jv", "cp", "cv")  # the four families the claim compares
+        families = group_values(space_values(runs, "sr_real", task), "family", named)
         found = {f"{f.upper()} family": v for f, v in families.items()}
-        if not all(f in families for f in FAMILIES):
+        if not all(f in families for f in named):
             return None, found
         return families["jv"] > families["cv"] and families["cp"] > families["jp"], found
     return _per_task(runs, decide)
@@ -617,7 +625,7 @@ def oi_lower_nte_than_mi(runs):
     for task in _tasks(runs):
         nte_key = _nte_metric(runs, task)
         values = space_values(runs, nte_key, task)
-        for family in FAMILIES:
+        for family in delta_families():
             oi, mi = _name(family, "oi"), _name(family, "mi")
             if oi in values and mi in values:
                 key = f"{task} {family.upper()} ({nte_key})"

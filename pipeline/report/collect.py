@@ -1,7 +1,7 @@
 """Read run folders into tidy tables: one row per run, and the learning curves.
 
 A run folder is `<root>/<task>/<action_space>/seed<k>/` with `metrics.json`, `train.csv` and
-`config.yaml` (DESIGN.md §5), and where the gap stage ran `gap.json`. Reading never stops at one bad
+`config.yaml`, and where the gap stage ran `gap.json`. Reading never stops at one bad
 run: each problem becomes a warning and a line in `Collection.problems`, and the run keeps whatever
 could be read. Besides one row per run: `draws`, one row per (run, twin draw) of the real metrics,
 and `gap`, one row per (run, twin factor) of its gap budget.
@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from pipeline.control.action_spaces import SPACES
 from pipeline.metrics import REAL_KEYS as DRAW_KEYS
 
 METRIC_KEYS = (
@@ -33,23 +34,6 @@ CURVE_COLUMNS = ("iteration", "frames", "er_mean", "er_std", "success", "seconds
 REQUIRED_CURVE_COLUMNS = ("frames", "er_mean")
 
 TASKS = ("reach", "push")
-#: The paper's row order: the JP family, the JV family, JT, the CP family, the CV family.
-SPACE_ORDER = (
-    "jp", "oi_delta_jp", "mi_delta_jp",
-    "jv", "oi_delta_jv", "mi_delta_jv",
-    "jt",
-    "cp", "oi_delta_cp", "mi_delta_cp",
-    "cv", "oi_delta_cv", "mi_delta_cv",
-)
-#: Base space -> (domain, order of the controlled variable).
-BASES = {
-    "jt": ("joint", "torque"),
-    "jp": ("joint", "position"),
-    "jv": ("joint", "velocity"),
-    "cp": ("cartesian", "position"),
-    "cv": ("cartesian", "velocity"),
-}
-VARIANTS = {"oi_delta": "oi", "mi_delta": "mi"}
 #: Protocol: per (task, action space), this many of the trained seeds go to real evaluation.
 N_EVALUATED = 3
 
@@ -73,26 +57,26 @@ class Collection:
 
 
 def describe_space(name: str) -> dict:
-    """Family (base space), variant (base/oi/mi), domain and order of an action space name."""
-    variant, family = "base", name
-    for prefix, short in VARIANTS.items():
-        if name.startswith(prefix + "_"):
-            variant, family = short, name[len(prefix) + 1:]
-    # A space added later (a 14th) gets no domain/order, so it never lands in a group by accident.
-    domain, order = BASES.get(family, (None, None))
-    return {"family": family, "variant": variant, "domain": domain, "order": order}
+    """Family (base space), variant (base/oi/mi), domain and order of an action space name, from the
+    registry (a space not registered gets no domain or order, so it never lands in a group)."""
+    info = SPACES.describe(name)
+    return {key: info[key] for key in ("family", "variant", "domain", "order")}
 
 
 def space_label(name: str) -> str:
     """The paper's label: `oi_delta_jp` -> `OIΔJP`."""
-    info = describe_space(name)
-    prefix = {"base": "", "oi": "OIΔ", "mi": "MIΔ"}[info["variant"]]
-    return prefix + info["family"].upper()
+    return SPACES.describe(name)["label"]
+
+
+def space_order() -> tuple[str, ...]:
+    """The table's row order: the registry's, family by family."""
+    return SPACES.names()
 
 
 def space_sort_key(name: str) -> tuple:
-    """Sort action spaces in the paper's row order, unknown ones last by name."""
-    return (SPACE_ORDER.index(name), "") if name in SPACE_ORDER else (len(SPACE_ORDER), name)
+    """Sort action spaces in the registry's row order, unknown ones last by name."""
+    order = space_order()
+    return (order.index(name), "") if name in order else (len(order), name)
 
 
 def task_sort_key(name: str) -> tuple:

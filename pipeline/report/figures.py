@@ -17,15 +17,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
+from pipeline.control.action_spaces import SPACES  # noqa: E402
 from pipeline.report.collect import describe_space, space_label, space_sort_key, task_sort_key  # noqa: E402
 
-#: Learning-curve panels, as the paper's first four columns: JT sits with the JP family.
-ER_GROUPS = (
-    ("JP family and JT", ("jp", "jt")),
-    ("JV family", ("jv",)),
-    ("CP family", ("cp",)),
-    ("CV family", ("cv",)),
-)
 PERCENTILES = (0.05, 0.95)
 GRID_POINTS = 100
 DPI = 110
@@ -77,8 +71,9 @@ def plot_er_curves(resampled: pd.DataFrame, task: str):
     if in_task.empty:
         return None
     stats = percentile_band(in_task, "action_space")
-    fig, axes = plt.subplots(1, len(ER_GROUPS), figsize=(4 * len(ER_GROUPS), 3.2), sharey=True)
-    for ax, (title, families) in zip(axes, ER_GROUPS):
+    panels = SPACES.panels()  # one per base space, JT in JP's (the registry's `panel`)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), sharey=True)
+    for ax, (title, families) in zip(axes, panels):
         spaces = sorted(set(in_task.loc[in_task["family"].isin(families), "action_space"]), key=space_sort_key)
         _draw_bands(ax, stats, "action_space", {s: space_label(s) for s in spaces})
         ax.set_title(title)

@@ -16,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.report.collect import (
-    DRAW_KEYS, SPACE_ORDER, TASKS, describe_space, space_label, space_sort_key, task_sort_key,
+    DRAW_KEYS, TASKS, describe_space, space_label, space_order, space_sort_key, task_sort_key,
 )
 
 PAPER_TABLE = Path(__file__).parent / "reference" / "paper_table.csv"
@@ -98,7 +98,7 @@ def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1, draws: p
     evaluated = runs[runs["evaluated"]] if not runs.empty else runs
     for task in sorted(runs["task"].unique(), key=task_sort_key):
         in_task = runs[runs["task"] == task]
-        spaces = sorted(set(SPACE_ORDER) | set(in_task["action_space"]), key=space_sort_key)
+        spaces = sorted(set(space_order()) | set(in_task["action_space"]), key=space_sort_key)
         for space in spaces:
             trained = in_task[in_task["action_space"] == space]
             chosen = evaluated[(evaluated["task"] == task) & (evaluated["action_space"] == space)]

@@ -13,6 +13,8 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from pipeline.config import Config
+from pipeline.control.action_spaces import SPACES
+from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.rl.networks import make_agent
 
 log = logging.getLogger("pipeline.train")
@@ -38,6 +40,22 @@ def resolve_precision(setting: str) -> str:
     return setting
 
 
+def fingerprint(cfg: Config) -> str:
+    """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
+    (the budget train.frames may grow; evaluation, tracking and paths may change)."""
+    import hashlib
+    import json
+
+    from omegaconf import OmegaConf
+
+    setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
+    kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
+    kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
+    kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def autocast(precision: str):
     """The context the PPO update runs in: the networks' matrix products in bf16, everything the
     loss computes from their (fp32-cast) outputs in fp32 (see networks.py)."""
@@ -45,9 +63,9 @@ def autocast(precision: str):
 
 
 def network_sizes(cfg: Config) -> list[int]:
-    """The paper's MLP for the task; jt gets the two extra 1024-unit layers."""
+    """The paper's MLP for the task; a torque space (jt) gets the two extra 1024-unit layers."""
     hidden = list(cfg.task.network)
-    if cfg.action_space.base == "jt":
+    if SPACES.bases[cfg.action_space.base].order == "torque":
         hidden = list(cfg.task.torque_extra_layers) + hidden
     return hidden
 

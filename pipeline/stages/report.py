@@ -45,15 +45,15 @@ def _precheck(overrides: list[str]) -> None:
     folder can be written."""
     if any(o.startswith("-") for o in overrides):
         return
-    from pipeline.cli import _compose, _fail
-    from pipeline.errors import UserError
+    from pipeline.compose import compose_checked
+    from pipeline.errors import UserError, exit_with
     from pipeline.preflight import writable_folder
 
     try:
-        cfg = _compose(overrides)
+        cfg = compose_checked(overrides)
         writable_folder(Path(cfg.report.out_dir), f"report.out_dir={cfg.report.out_dir}")
     except UserError as error:
-        _fail(error)
+        exit_with(error)
 
 
 if __name__ == "__main__":

@@ -18,28 +18,12 @@ from torchrl.collectors import Collector
 from pipeline import checkpoint
 from pipeline.config import Config, ConfigError
 from pipeline.envs.factory import make_sim_env
-from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
-from pipeline.rl.ppo import EpisodeStats, Progress, TrainLog, autocast, build_agent, resolve_precision, reward_term_means
+from pipeline.rl.ppo import (EpisodeStats, Progress, TrainLog, autocast, build_agent, fingerprint, resolve_precision,
+                             reward_term_means)
 
 CHECKPOINT = "checkpoint.pt"
-
-
-def fingerprint(cfg: Config) -> str:
-    """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
-    (the budget train.frames may grow; evaluation, tracking and paths may change)."""
-    import hashlib
-    import json
-
-    from omegaconf import OmegaConf
-
-    setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
-    kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
-    kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
-    kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
-    kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly
-    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def grid_evaluator(cfg: Config):

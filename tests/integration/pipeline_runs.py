@@ -32,11 +32,10 @@ def cli_in_process(args: list[str], stage: str | None = None) -> subprocess.Comp
     """The same entry point (`python -m pipeline` or, with `stage`, `python -m pipeline.stages.<stage>`)
     called in this process, without an interpreter's start-up: for input refused before any work.
     An exception that escapes shows as a traceback in stderr, as on the command line."""
-    from pipeline import callbacks, cli as entry
+    from pipeline import cli as entry
     from pipeline.stages import report
 
     out, err, argv = io.StringIO(), io.StringIO(), sys.argv
-    entry.FINISHED.clear(), callbacks.SWEEP.clear()
     sys.argv, code = [f"python -m pipeline{'.stages.' + stage if stage else ''}", *args], 0
     main = report.main if stage == "report" else (lambda: entry.stage_main(stage)) if stage else entry.main
     try:

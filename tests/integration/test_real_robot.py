@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.cli import run_stages
+from pipeline.runner import run_stages
 from pipeline.compose import compose_config, load_config
 from pipeline.envs.factory import make_sim_env, make_twin_env
 from pipeline.evaluation import run_episodes

@@ -79,9 +79,9 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
     # The fingerprint a resume checks covers the simulation's state layout: a run folder written by
     # another backend (its world states would not fit) is refused up front, not deep in loading.
     from pipeline.compose import load_config
-    from pipeline.stages import train
+    from pipeline.rl import ppo
 
     cfg = load_config([])
-    before = train.fingerprint(cfg)
-    monkeypatch.setattr(train, "STATE_LAYOUT", "mujoco.rollout mjSTATE_FULLPHYSICS")
-    assert train.fingerprint(cfg) != before
+    before = ppo.fingerprint(cfg)
+    monkeypatch.setattr(ppo, "STATE_LAYOUT", "mujoco.rollout mjSTATE_FULLPHYSICS")
+    assert ppo.fingerprint(cfg) != before

@@ -53,10 +53,7 @@ def _kilohertz_env(cfg) -> PandaVecEnv:
 
 
 def _hold_action(env: PandaVecEnv) -> np.ndarray:
-    space = env.action_space
-    if space.name in ("jp", "cp"):
-        return space.base.unscale(space.feedback(env.fb))  # s^-1 of the pose at q_def
-    return np.zeros((env.n_worlds, space.dim))
+    return env.action_space.hold_action(env.fb)  # s^-1 of the pose at q_def for jp and cp, else 0
 
 
 @pytest.mark.parametrize("rate", ["120Hz", "1kHz"])

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline.cli import run_stages
+from pipeline.runner import run_stages
 from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES

@@ -2,11 +2,13 @@
 
 Feedback is built by hand: q, dq, tau chosen here, the end-effector state from PandaKinematics (which
 needs only the MuJoCo model, checked against MuJoCo and Pinocchio in test_robot_model.py). Expected
-values are written from the datasheet limits and DESIGN §2, not read back from the code under test.
+values are written from the datasheet limits (pipeline/robot/limits.py's sources) and each space's domain
+and order, not read back from the code under test.
 """
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +18,7 @@ from hypothesis.extra.numpy import arrays
 
 from pipeline.compose import load_config
 from pipeline.control import rotations
-from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, ActionSpace, Feedback, JointCommand, JointPosition,
+from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, SPACES, ActionSpace, Feedback, JointCommand, JointPosition,
                                             JointVelocity, MultiStepIntegrator)
 from pipeline.control.targets import JointTargets
 from pipeline.envs.factory import make_action_space
@@ -31,7 +33,7 @@ ONE_STEP = [n for n in DELTA_SPACES if n.startswith("oi_")]
 MULTI_STEP = [n for n in DELTA_SPACES if n.startswith("mi_")]
 PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-# Cartesian limits from the datasheet (DESIGN §2): translation, rotation.
+# Cartesian limits from the datasheet: translation, rotation.
 V_CART = np.array([1.7] * 3 + [2.5] * 3)
 A_CART = np.array([13.0] * 3 + [25.0] * 3)
 CP_BOX = (np.array([0.2, -0.6, 0.0]), np.array([0.8, 0.6, 0.8]))  # conf/action_space/*.yaml position_min/max
@@ -65,26 +67,42 @@ def random_feedback(rng, n, spread=0.3, speed=0.1) -> Feedback:
     return feedback(q, rng.uniform(-speed, speed, (n, N_JOINTS)), rng.uniform(-5, 5, (n, N_JOINTS)))
 
 
+def kind(name: str) -> tuple[str, str]:
+    """(domain, order) of a space, as its base space declares them in the registry."""
+    info = SPACES.describe(name)
+    return info["domain"], info["order"]
+
+
 def expected_limits(name: str, *overrides: str):
-    """v_min, v_max of the space from the datasheet and the config fractions."""
+    """v_min, v_max of the space from the datasheet and the config fractions, by domain and order."""
     a = _config(name, *overrides).action_space
-    if a.base == "jp":
-        return np.asarray(JOINT.q_min), np.asarray(JOINT.q_max)
-    if a.base == "jv":
-        return -a.velocity_fraction * JOINT.dq_max, a.velocity_fraction * JOINT.dq_max
-    if a.base == "jt":
-        return -a.torque_fraction * JOINT.tau_max, a.torque_fraction * JOINT.tau_max
-    if a.base == "cv":
-        return -a.velocity_fraction * V_CART, a.velocity_fraction * V_CART
-    assert a.base == "cp"
-    return np.r_[a.position_min, -np.ones(6)], np.r_[a.position_max, np.ones(6)]
+    expected = {
+        ("joint", "position"): lambda: (np.asarray(JOINT.q_min), np.asarray(JOINT.q_max)),
+        ("joint", "velocity"): lambda: (-a.velocity_fraction * JOINT.dq_max, a.velocity_fraction * JOINT.dq_max),
+        ("joint", "torque"): lambda: (-a.torque_fraction * JOINT.tau_max, a.torque_fraction * JOINT.tau_max),
+        ("cartesian", "velocity"): lambda: (-a.velocity_fraction * V_CART, a.velocity_fraction * V_CART),
+        ("cartesian", "position"): lambda: (np.r_[a.position_min, -np.ones(6)], np.r_[a.position_max, np.ones(6)]),
+    }
+    return expected[kind(name)]()
 
 
 def expected_step_bound(name: str, *overrides: str) -> np.ndarray:
-    """c * (bound of dv/dt) * dt: jp dq_max, jv ddq_max, cv Cartesian acceleration, cp Cartesian velocity."""
+    """c * (bound of dv/dt) * dt: joint position dq_max, joint velocity ddq_max, Cartesian velocity
+    the Cartesian acceleration, Cartesian position the Cartesian velocity."""
     a = _config(name, *overrides).action_space
-    rate = {"jp": JOINT.dq_max, "jv": JOINT.ddq_max, "cv": A_CART, "cp": np.r_[V_CART[:3], [2.5] * 6]}[a.base]
+    rate = {
+        ("joint", "position"): JOINT.dq_max,
+        ("joint", "velocity"): JOINT.ddq_max,
+        ("cartesian", "velocity"): A_CART,
+        ("cartesian", "position"): np.r_[V_CART[:3], [2.5] * 6],
+    }[kind(name)]
     return a.c * rate * DT
+
+
+def expected_mode(name: str) -> str:
+    """Joint spaces command their own order; Cartesian ones end in a joint velocity (IK)."""
+    domain, order = kind(name)
+    return order if domain == "joint" else "velocity"
 
 
 def six_d_is_valid(x6: np.ndarray) -> bool:
@@ -117,6 +135,9 @@ def quaternion_matrix(quat) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
+BASES = [n for n in ACTION_SPACE_NAMES if SPACES.describe(n)["variant"] == "base"]
+
+
 def test_the_thirteen_spaces():
     assert sorted(ACTION_SPACE_NAMES) == sorted(
         ["jt", "jp", "jv", "cp", "cv"] + [p + b for p in ("oi_delta_", "mi_delta_") for b in ("jp", "jv", "cp", "cv")])
@@ -144,7 +165,7 @@ def test_scale_maps_the_unit_box_onto_the_limits(name):
     np.testing.assert_allclose(s[5], high, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["jt", "jp", "jv", "cp", "cv"])
+@pytest.mark.parametrize("name", BASES)
 def test_spaces_without_integrator_target_s_of_a(name):
     sp = space(name)
     low, high = expected_limits(name)
@@ -154,12 +175,12 @@ def test_spaces_without_integrator_target_s_of_a(name):
     command, v_d = sp(a, fb)
     expected = np.stack([low, high, expected_centre(name)])
     np.testing.assert_allclose(v_d, expected, rtol=0, atol=1e-12)
-    assert command.mode == {"jt": "torque", "jp": "position", "jv": "velocity", "cp": "velocity", "cv": "velocity"}[name]
-    if name in ("jt", "jp", "jv"):
+    assert command.mode == expected_mode(name)
+    if kind(name)[0] == "joint":
         np.testing.assert_array_equal(command.value, v_d)  # the joint spaces pass v_d to the controller
 
 
-@pytest.mark.parametrize("name", ["jt", "jp", "jv", "cp", "cv"])
+@pytest.mark.parametrize("name", BASES)
 def test_unscale_inverts_scale(name):
     sp = space(name)
     low, high = sp.limits()
@@ -169,9 +190,9 @@ def test_unscale_inverts_scale(name):
 
 def expected_centre(name: str) -> np.ndarray:
     """s(0): the start pose for the absolute position spaces, the middle of the limits otherwise."""
-    base = name.removeprefix("oi_delta_").removeprefix("mi_delta_")
-    if base in ("jp", "cp"):
-        if base == "jp":
+    base = SPACES.bases[SPACES.split(name)[0]]
+    if base.absolute:
+        if base.domain == "joint":
             return Q_DEFAULT
         tool = PandaKinematics(load_scene("reach", 1 / 120))(Q_DEFAULT)
         return np.concatenate([tool.position[0], rotations.to_6d(tool.rotation)[0]])
@@ -609,14 +630,15 @@ def test_cp_clips_the_commanded_twist_to_the_velocity_limits():
 
 @pytest.mark.parametrize("name", ACTION_SPACE_NAMES)
 def test_the_hold_action_commands_no_motion_at_q_def(name):
-    """The actions the stability test uses: a = 0, or s^-1 of the current pose for jp and cp."""
+    """hold_action: a = 0, or s^-1 of the current pose for the absolute spaces without integrator (jp, cp)."""
     sp = space(name)
     fb = feedback(Q_DEFAULT)
     sp.reset(fb)
+    a = sp.hold_action(fb)
     if name in ("jp", "cp"):
-        a = sp.base.unscale(sp.feedback(fb))
+        np.testing.assert_array_equal(a, sp.base.unscale(sp.feedback(fb)))
     else:
-        a = np.zeros((1, sp.dim))
+        np.testing.assert_array_equal(a, np.zeros((1, sp.dim)))
     command, _ = sp(a, fb)
     expected = {"position": Q_DEFAULT, "velocity": 0.0, "torque": 0.0}[command.mode]
     np.testing.assert_allclose(command.value[0], expected, rtol=0, atol=1e-12)
@@ -705,3 +727,33 @@ def test_log_map_near_pi():
             rotvec = rotations.log_map(rodrigues(angle * axis))
             np.testing.assert_allclose(np.linalg.norm(rotvec), angle, atol=1e-7)
             np.testing.assert_allclose(rodrigues(rotvec), rodrigues(angle * axis), atol=1e-7)
+
+
+# The refactoring into the registry kept every space's numbers ------------------------------------------
+GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
+
+
+def golden_targets(names) -> dict[str, np.ndarray]:
+    """Targets and commands of each space for seeded random feedback and actions over a few steps."""
+    out = {}
+    for name in names:
+        rng = np.random.default_rng(sum(map(ord, name)))
+        sp, n = space(name), 4
+        q = np.clip(Q_DEFAULT + rng.uniform(-0.3, 0.3, (n, 7)), JOINT.q_min, JOINT.q_max)
+        sp.reset(Feedback(q, rng.uniform(-0.2, 0.2, (n, 7)), rng.uniform(-5, 5, (n, 7)), KIN(q)))
+        for step in range(3):
+            a = rng.uniform(-1.2, 1.2, (n, sp.dim))
+            q = np.clip(q + rng.uniform(-0.02, 0.02, (n, 7)), JOINT.q_min, JOINT.q_max)
+            command, v_d = sp(a, Feedback(q, rng.uniform(-0.2, 0.2, (n, 7)), rng.uniform(-5, 5, (n, 7)), KIN(q)))
+            out[f"{name}/{step}/v_d"], out[f"{name}/{step}/command"] = v_d, command.value
+    return out
+
+
+def test_every_space_gives_the_targets_it_gave_before_the_registry():
+    """Bit for bit the targets and commands of the code before the registry (commit 3ef2d24, which
+    wrote the file with golden_targets)."""
+    expected = np.load(GOLDEN)
+    actual = golden_targets(ACTION_SPACE_NAMES)
+    assert sorted(actual) == sorted(expected.files)
+    for key, value in actual.items():
+        np.testing.assert_array_equal(value, expected[key], err_msg=key)

@@ -9,12 +9,17 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 
+import yaml
+
 from pipeline.compose import CONF_DIR, DEFAULT_GROUPS, compose_config, load_config, normalize_overrides
-from pipeline.config import ActionSpaceConfig, Config, ConfigError, validate
-from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTEGRATORS
+from pipeline.config import Config, ConfigError, validate
+from pipeline.control.action_spaces import INTEGRATORS, SPACES, ActionSpaceConfig
 
 GROUPS = sorted(p.name for p in Path(CONF_DIR).iterdir() if p.is_dir())
-OPTIONS = [(group, f.stem) for group in GROUPS for f in sorted((Path(CONF_DIR) / group).glob("*.yaml"))]
+# Files starting with _ are what options extend (defaults: [_base]), not options.
+OPTIONS = [(group, f.stem) for group in GROUPS for f in sorted((Path(CONF_DIR) / group).glob("[!_]*.yaml"))]
+SPACE_FILES = sorted((Path(CONF_DIR) / "action_space").glob("[!_]*.yaml"))
+COMMON = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
 # Values an option leaves for the user to give on the command line (YAML `???`).
 REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"]}
 
@@ -25,7 +30,7 @@ def _override(group: str, option: str) -> str:
 
 def test_the_config_groups_are_all_found():
     assert {"action_space", "task", "controller", "sim", "dr", "real", "tracking"} <= set(GROUPS)
-    assert len([o for g, o in OPTIONS if g == "action_space"]) == 13
+    assert sorted(o for g, o in OPTIONS if g == "action_space") == sorted(SPACES.names())
     assert sorted(o for g, o in OPTIONS if g == "task") == ["push", "reach"]
 
 
@@ -37,6 +42,7 @@ def test_every_option_of_every_group_composes_and_validates(group, option):
     # The composed group holds the option's values (those it does not leave to the command line).
     path = Path(CONF_DIR) / group / f"{option}.yaml"
     values = OmegaConf.to_container(OmegaConf.load(path))
+    values.pop("defaults", None)
     composed = OmegaConf.to_container(OmegaConf.structured(cfg))
     if "@package _global_" in path.read_text():  # e.g. sweeps: their keys are top-level config keys
         values = {k: v for k, v in values.items() if k not in ("defaults", "hydra")}
@@ -53,18 +59,44 @@ def _assert_holds(composed: dict, values: dict, where: str) -> None:
             assert composed[key] == value, f"{where}.{key}: {composed[key]!r} != {value!r}"
 
 
-@pytest.mark.parametrize("path", sorted((Path(CONF_DIR) / "action_space").glob("*.yaml")), ids=lambda p: p.stem)
-def test_action_space_files_are_complete(path):
-    values = OmegaConf.to_container(OmegaConf.load(path))
-    fields = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
-    assert set(values) == fields, f"missing {fields - set(values)}, unknown {set(values) - fields}"
-    assert values["name"] == path.stem
-    assert values["base"] in BASE_SPACES and values["integrator"] in INTEGRATORS
-    assert INTEGRATORS[values["integrator"]].prefix + values["base"] == path.stem
+@pytest.mark.parametrize("path", SPACE_FILES, ids=lambda p: p.stem)
+def test_an_action_space_file_states_only_its_own_values(path):
+    """A base space's file: its name, base and parameters; a delta space's: it extends its base
+    space's file and states its name, integrator and c. Composed, a space has exactly its schema's keys."""
+    values = yaml.safe_load(path.read_text())
+    base, integrator = SPACES.split(path.stem)
+    own = {f.name for f in dataclasses.fields(SPACES.schema(base))} - COMMON
+    if integrator == "none":
+        assert values["defaults"] == ["_base", "_self_"]
+        assert set(values) - {"defaults"} == {"name", "base"} | own
+    else:
+        assert values["defaults"] == [base, "_self_"]
+        assert set(values) - {"defaults"} == {"name", "integrator", "c"}
+    composed = OmegaConf.to_container(compose_config([f"action_space={path.stem}"]).action_space)
+    assert set(composed) == COMMON | own or (integrator == "none" and set(composed) == (COMMON - {"c"}) | own)
+    assert composed["name"] == path.stem and composed["base"] == base
+    assert INTEGRATORS[composed["integrator"]].prefix + base == path.stem
 
 
-def test_action_space_files_are_the_thirteen_spaces():
-    assert sorted(p.stem for p in (Path(CONF_DIR) / "action_space").glob("*.yaml")) == sorted(ACTION_SPACE_NAMES)
+def test_action_space_files_are_the_registered_spaces():
+    assert sorted(p.stem for p in SPACE_FILES) == sorted(SPACES.names())
+
+
+def test_every_parameter_has_a_one_line_doc():
+    for name, cls in SPACES.bases.items():
+        for f in dataclasses.fields(cls.Params):
+            doc = f.metadata.get("doc", "")
+            assert doc and "\n" not in doc and len(doc) < 100, f"{name}.{f.name}"
+
+
+def test_the_sweeps_and_params_yaml_list_every_space():
+    """The lists a study runs over are checked against the registry (a space left out fails here)."""
+    root = Path(CONF_DIR).parent
+    study = yaml.safe_load((root / "params.yaml").read_text())["study"]["action_spaces"]
+    assert sorted(study) == sorted(SPACES.names()), "params.yaml: study.action_spaces"
+    for sweep in ("paper", "smoke"):
+        swept = yaml.safe_load((Path(CONF_DIR) / "sweep" / f"{sweep}.yaml").read_text())["hydra"]["sweeper"]["params"]
+        assert sorted(swept["action_space"].split(",")) == sorted(SPACES.names()), f"conf/sweep/{sweep}.yaml"
 
 
 # Errors name the bad value and what would be valid ------------------------------------------------
@@ -81,14 +113,25 @@ def test_unknown_task_lists_the_choices():
 
 
 def test_unknown_names_inside_a_group_fail_at_validation():
-    with pytest.raises(ConfigError, match=r"action_space.name='warp' is unknown; valid: jp, jv, cp, cv, jt, oi_delta_jp"):
+    with pytest.raises(ConfigError, match=r"action_space.name='warp' does not match base='jv' with integrator='none'"):
         load_config(["action_space.name=warp"])
-    with pytest.raises(ConfigError, match=r"action_space.base='jerk' is unknown; valid: jt, jp, jv, cp, cv"):
+    with pytest.raises(ConfigError, match=r"action_space.base='jerk' is unknown; valid: jp, jv, jt, cp, cv"):
         load_config(["action_space.base=jerk"])
     with pytest.raises(ConfigError, match=r"action_space.integrator='rk4' is unknown; valid: none, one_step, multi_step"):
         load_config(["action_space.integrator=rk4"])
-    with pytest.raises(ConfigError, match=r"action_space.name='jv' does not match base='jp'"):
+    with pytest.raises(ConfigError, match=r"action_space.name='jv' does not match base='cv'"):
+        load_config(["action_space.base=cv"])
+    with pytest.raises(ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jp\)"):
         load_config(["action_space.base=jp"])
+    with pytest.raises(ConfigError, match=r"action_space.integrator='one_step' is not available for jt; valid: none"):
+        load_config(["action_space=jt", "action_space.integrator=one_step", "+action_space.c=1", "action_space.name=oi_delta_jt"])
+
+
+def test_a_space_without_integrator_reads_no_c():
+    with pytest.raises(HydraException, match="action_space.c"):  # jv's file has no c: Hydra refuses the key
+        load_config(["action_space.c=0.5"])
+    with pytest.raises(ConfigError, match=r"action_space.c=0.5 is read by the delta spaces only, not by jv"):
+        load_config(["+action_space.c=0.5"])
     with pytest.raises(ConfigError, match=r"task.name='stack' is unknown; valid: reach, push"):
         load_config(["task.name=stack"])
 
@@ -119,23 +162,23 @@ def test_velocity_fraction_of_exactly_one_is_valid():
 
 
 @pytest.mark.parametrize("override,message", [
-    ("action_space.torque_fraction=1.5", r"action_space.torque_fraction=1.5 must be in \(0, 1\]"),
-    ("action_space.pose_gain=0", r"action_space.pose_gain=0.0 must be > 0"),
+    ("action_space=jt action_space.torque_fraction=1.5", r"action_space.torque_fraction=1.5 must be in \(0, 1\]"),
+    ("action_space=cp action_space.pose_gain=0", r"action_space.pose_gain=0.0 must be > 0"),
     ("controller.ik_damping=0", r"controller.ik_damping=0.0 must be > 0"),
     ("controller.nullspace_gain=-1", r"controller.nullspace_gain=-1.0 must be >= 0"),
     ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
     ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
     ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
     ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, gap, metrics"),
-    ("action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
+    ("action_space=cp action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
     ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
     ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),
     ("train.torch_threads=0", r"train.torch_threads=0 must be >= 1"),
-    ("action_space.c=fast", r"invalid config: .*c"),
+    ("action_space=oi_delta_jv action_space.c=fast", r"invalid config: action_space.c='fast' must be float or null"),
 ])
 def test_other_invalid_values_fail_naming_the_value(override, message):
     with pytest.raises(ConfigError, match=message):
-        load_config([override])
+        load_config(override.split(" "))
 
 
 def test_log_backend_needs_a_log_path():

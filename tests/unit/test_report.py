@@ -17,7 +17,8 @@ import pytest
 import yaml
 
 from pipeline.report import claims, collect, tables, write_report
-from pipeline.report.collect import METRIC_KEYS, SPACE_ORDER, IncompleteRunWarning
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES as SPACE_ORDER
+from pipeline.report.collect import METRIC_KEYS, IncompleteRunWarning
 
 TEX = Path(__file__).resolve().parents[3] / "shared" / "reference" / "action-space-study.tex"
 TEX_COLUMNS = [("reach", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv", "ote_rad")] + \

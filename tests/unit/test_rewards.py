@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pipeline.envs import rewards
-from pipeline.envs.tasks import Push, Reach, RewardScales, WorldState
+from pipeline.config import RewardConfig
+from pipeline.envs.tasks import Push, Reach, WorldState
 from pipeline.robot.limits import JOINT, Q_DEFAULT
 
 
@@ -77,7 +78,7 @@ def test_collision_penalty():
     np.testing.assert_allclose(rewards.collision_penalty(z, 0.02, 2.0), [2.0, 0.0, 0.0, 2.0])
 
 
-SCALES = RewardScales(distance=2.0, length_scale=0.1, exact=1.0, exact_epsilon=0.15, velocity=0.5, smoothness=0.1,
+SCALES = RewardConfig(distance=2.0, length_scale=0.1, exact=1.0, exact_epsilon=0.15, velocity=0.5, smoothness=0.1,
                       neutral=0.2, limit=0.0, push=3.0, collision=4.0, collision_height=0.02)
 
 
