@@ -1,4 +1,4 @@
-"""The action-space study pipeline (see README.md and ../shared/DESIGN.md)."""
+"""The action-space study pipeline (see README.md)."""
 import os
 
 # MuJoCo picks its OpenGL backend once, when `mujoco` is first imported (glfw by default, which needs

@@ -1,4 +1,4 @@
-"""Run a policy for whole episodes on a PandaVecEnv and record DESIGN §5's trajectory table.
+"""Run a policy for whole episodes on a PandaVecEnv and record the trajectory table (pipeline/trajectories.py).
 
 Used by the evaluation stages (simulation and real robot), by training's periodic grid evaluation
 and by the replay. Protocols:

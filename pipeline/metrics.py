@@ -1,10 +1,10 @@
-"""Metrics of the action-space study (paper "Metrics" section, DESIGN §3), as pure functions.
+"""Metrics of the action-space study (the paper's "Metrics" section; README: What a run writes), as pure functions.
 
 Two kinds of input:
 
 * ``constraint_violations`` works on raw controller-rate arrays during a rollout and produces the
   per-step ``viol_<constraint>`` flags that end up in the trajectory table.
-* The other functions work on trajectory tables in DESIGN §5's schema (one row per policy step) or,
+* The other functions work on trajectory tables in the trajectory schema (pipeline/trajectories.py) (one row per policy step) or,
   for ``er_final``, on a run's ``train.csv``.
 
 Conventions shared by the table functions:

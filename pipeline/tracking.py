@@ -1,4 +1,4 @@
-"""MLflow tracking (DESIGN §5): one MLflow run per run folder, nested under a sweep's parent run.
+"""MLflow tracking: one MLflow run per run folder, nested under a sweep's parent run.
 
 The run id is kept in the run folder (`mlflow_run_id`), so a resumed or re-run stage logs into the
 same MLflow run. A multirun's parent run id reaches the jobs through PIPELINE_MLFLOW_PARENT_RUN

@@ -1,4 +1,4 @@
-"""The trajectory table (DESIGN §5): one row per policy step, written as Parquet.
+"""The trajectory table: one row per policy step, written as Parquet.
 
 Columns (k = the action space's dimension, the same for its action and its control variable: 7 for
 the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):

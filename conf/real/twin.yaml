@@ -1,5 +1,5 @@
 # The "real" robot: a MuJoCo twin at 1 kHz with Franka's safety layer and dynamics that differ from
-# the training simulation in documented, seeded ways (DESIGN §4). See docs/real_robot.md.
+# the training simulation in documented, seeded ways: docs/real_robot.md.
 backend: twin
 log_path: null
 select_top_k: null          # the paper's sweep sets 3: only the best 3 of 5 seeds by final reward go to the robot

@@ -1,4 +1,4 @@
-# The training simulation (DESIGN §2): physics and controller at 120 Hz, the policy at 60 Hz.
+# The training simulation: physics and controller at 120 Hz, the policy at 60 Hz.
 physics_hz: 120
 policy_hz: 60
 armature: 0.1           # kg m^2 per joint: keeps the 120 Hz impedance loop stable

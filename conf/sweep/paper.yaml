@@ -1,5 +1,5 @@
 # @package _global_
-# The whole study: 13 action spaces x 2 tasks x 5 seeds (DESIGN §2, Protocol).
+# The whole study: 13 action spaces x 2 tasks x 5 seeds (the paper's protocol).
 #   python -m pipeline -m +sweep=paper
 # Each job trains and evaluates in simulation; when the multirun ends, the best 3 of 5 seeds per
 # (task, action space) by final training reward are evaluated on the real robot, the best of them

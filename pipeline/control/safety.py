@@ -1,7 +1,7 @@
 """Safety layer on joint position targets: libfranka's low-pass filter and a rate limiter to Franka's limits, batched.
 
 Every array is shaped (N, 7): N worlds, joints 1..7. The "real" robot (twin) applies this layer to the
-control targets of every action space but joint torque (DESIGN.md §4); with ``enabled=False`` the
+control targets of every action space but joint torque; with ``enabled=False`` the
 layer is a passthrough so that torque control shares the code path.
 """
 from __future__ import annotations
@@ -71,90 +71,12 @@ class LowPassFilter:
 class JointRateLimiter:
     """Joint position rate limiter to libfranka's velocity, acceleration and jerk limits, over a batch.
 
-    Two modes share the velocity-level limiting and differ in the velocity they command:
-
-    ``mode="libfranka"`` (libfranka's ``limitRate``): commanded velocity (q_d - q)/dt.
-    ``mode="tracking"`` (default): commanded velocity v_cmd = u + f(e), u the target's feedforward velocity and
-    f an approach law in the error e (both below): it brakes in time for a held target.
-
-    Velocity-level limiting (both modes), per joint and step (dt): commanded jerk from v_cmd; jerk clipped to
-    +-dddq_max and integrated to an acceleration; that acceleration clipped to safe bounds that depend on the
-    velocity (they brake in time for the velocity limit, which is never clipped directly); integrated to
-    velocity and position. State: last output position, velocity, acceleration (finite differences of the
-    outputs, so the state is exactly what a constraint check measures).
-
-    Change from libfranka (only the safe acceleration bound): libfranka uses the linear bound
-    a <= min(dddq/ddq * (dq_max - dq), ddq_max). That bound is conservative (it reserves about twice the
-    braking distance a jerk-limited stop needs), so it alters signals that are within all limits as
-    they approach dq_max; it keeps the velocity below dq_max only while dt * dddq / ddq <= 1 (0.5 for
-    Franka at 1 kHz), and past that the velocity overshoots and the next clip breaks the acceleration
-    limit too; and fed a state it could not have produced, it can sit more than dddq*dt below the last
-    acceleration, so that clipping to it outputs a jerk above the limit. Here the bound is the exact
-    discrete one: the largest a (capped at ddq_max) from which braking at full jerk, a, a - J dt,
-    a - 2 J dt, ... down to 0, keeps the velocity within dq_max (mirrored below).
-    With it, from any state the limiter produced (reset has zero velocity and acceleration), (i) the
-    previous acceleration minus J dt is always admissible, so clipping to the bound never exceeds the
-    jerk limit, and velocity and acceleration stay within theirs, for any dt and limits and whatever
-    velocity is commanded (so in both modes); (ii) a signal that respects all three limits and that can
-    still brake in time (any signal that stays within the limits for good) never meets a clip and passes
-    unchanged. "Within limits" is up to floating-point roundoff of the finite differences (a few ulp of
-    q / dt^k).
-
-    Caution (``mode="libfranka"``, libfranka's behaviour): the commanded velocity (q_d - q)/dt does not
-    anticipate the stop at q_d, so a held target the limits cannot reach in one step (even 0.3 mrad through
-    the 5 Hz filter) starts an oscillation about it that grows to ~0.15 rad at near dq_max. Kept for
-    comparison; do not use it in the twin.
-
-    Tracking mode, per joint (A = ddq_max, J = dddq_max, V = dq_max, after the margin):
-
-    Feedforward. The target's finite-difference velocity dq_ref = (q_ref_k - q_ref_{k-1})/dt, limited to what
-    a within-limits signal can have: u_k = sign(dq_ref) min(|dq_ref|, max(sign(dq_ref) u_{k-1}, 0) + A dt, V),
-    i.e. |u| never exceeds |dq_ref| or V and grows by at most A dt per step (from 0 after a sign change);
-    both caps carry a 1e-9 relative slack, so that a signal riding the limits is not clipped by roundoff.
-    A signal within the limits has u = dq_ref exactly. A jumping target does not (after the 5 Hz filter a
-    0.5 rad jump has dq_ref = 15 rad/s), and fed forward unlimited it makes the output chase the target's
-    velocity instead of its position: with 60 Hz random targets the saturated acceleration integrates the
-    sign of dq_ref, a random walk, and the output drifts ~0.5 rad outside the range of the targets.
-
-    Error and command. e = q_ref_k - q_{k-1} - u dt, what is left after the feedforward step (computed as
-    (q_ref_{k-1} - q_{k-1}) + (dq_ref - u) dt, exactly 0 while the output tracks), and v_cmd = u + f(e).
-    While the limiter is inactive this step lands on q_ref_k (e = 0, u = dq_ref), so a signal the
-    velocity-level limiting leaves alone passes unchanged and the error stays zero. (With f(e) = e/dt this
-    is libfranka's (q_d - q)/dt for any u: libfranka's rule is the deadbeat end of the family.)
-
-    Approach law (ArduPilot's "sqrt controller"): with a_b = approach * A,
-        f(e) = sign(e) k_p |e|                                 for |e| <= e_1 = a_b / k_p^2,
-        f(e) = sign(e) sqrt(2 a_b |e| - (a_b / k_p)^2)         beyond;
-    continuous with its slope at e_1 (value a_b/k_p, slope k_p), concave, below sqrt(2 a_b |e|) (the
-    velocity from which braking at a_b stops in |e|). Why the default does not oscillate (held target,
-    e > 0, de/dt = -v):
-    1. On the curve (exact, continuous time). Following v = f(e) takes acceleration -f f' (-k_p^2 e >= -a_b
-       in the linear zone, -a_b beyond) and jerk f (f f')' (k_p^3 e <= k_p a_b in the linear zone, 0 beyond):
-       within A and J for a_b < A and k_p a_b < J. e falls monotonically to 0 (exponentially at rate k_p over
-       the last e_1) and never changes sign. In discrete time, with the limiter inactive,
-       e_{n+1} = (1 - k_p dt) e_n: monotone for k_p dt <= 1.
-    2. Onto the curve (a lag argument). The velocity step below (jerk-limited, deadbeat in velocity) meets
-       the curve accelerating at up to +A and has to swing to -a_b, which takes tau = (A + a_b) / J;
-       meanwhile the velocity runs above the curve. Beyond e_1 the reserve A - a_b absorbs that: the curve
-       asks for a_b, the limiter can brake at A. In the linear zone the loop is de/dt = -k_p e through a lag
-       of at most tau, and a first-order loop with a delay tau is non-oscillatory iff k_p tau <= 1/e_Euler
-       = 0.37.
-    Defaults: approach = 0.5 (half the deceleration in reserve) and k_p = min(0.3 / tau, 1 / dt)
-    = min(0.3 J / (A + a_b), 1/dt). For Franka (J / A = 500/s on every joint, for any margin): tau = 3 ms,
-    k_p = 100/s, e_1 = A / 2e4 (0.4-1 mrad), f(e_1) = A / 200. Checked numerically (held steps 1e-8 to 3 rad,
-    dt 0.5-2 ms, raw and through the filter): the lag bound is conservative, overshoot first appears between
-    k_p tau = 0.5 and 0.75; and the reserve is needed: with a_b = 0.9 A a filtered step overshoots by
-    ~14 mrad for every k_p tried. The tests check what follows over all step sizes, dt and margins.
-    Held step from rest: through the 5 Hz filter it lands without overshoot (to roundoff); unfiltered it can
-    overshoot by up to J dt^3 (at most 1e-5 rad at 1 kHz): a limiter that passes within-limits signals
-    unchanged has to follow the first step of a jump s <= J dt^3 exactly (it is also the first step of a
-    within-limits motion that starts at full jerk), and then sits on the target with velocity s/dt, which
-    it cannot stop at once. Either way the error changes sign at most once.
-    Settling: accelerate at A, cruise at V, brake at a_b, so a held step of s takes at most about
-    s/V + (V/2)(1/A + 1/a_b), plus the linear tail ln(e_1/tol)/k_p: 0.68 s to 1e-6 rad for 0.5 rad at 1 kHz
-    (joint 2, the slowest), raw or through the filter.
-    After any history a held target is passed at most by what braking at the limits takes beyond it, then
-    approached monotonically; and 60 Hz jumping targets keep the output within their range (tests).
+    ``mode="tracking"`` (default) commands v = u + f(e): the target's feedforward velocity u, limited to
+    what a within-limits signal can have, plus a square-root approach law f in the remaining error, with
+    the exact discrete braking bound on the acceleration. It never exceeds the three limits, passes a
+    within-limits signal unchanged and cannot oscillate about a held target. ``mode="libfranka"`` is
+    libfranka's ``limitRate`` ((q_d - q)/dt and its linear bound), kept for comparison: it oscillates
+    about a held target. The derivation and its numerical checks: docs/safety_layer.md.
     """
 
     MODES = ("tracking", "libfranka")

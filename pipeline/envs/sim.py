@@ -47,12 +47,8 @@ class Ticks:
 class SimBackend:
     """Physics + joint impedance controller for N worlds, advanced one policy step at a time.
 
-    `mujoco.batch.Batch` rather than `mujoco.rollout`: on these scenes it steps 1-4% faster at N = 1024
-    and 9-24% at N = 256 (the two bounds of bench/env_throughput.py), and it gives model fields
-    per-world values at no cost, where rollout needs one MjModel per world (which ran push at 0.72 of
-    a shared model's rate at N = 1024: bench/per_world_models.py at commit 09ac6f9). At N = 1 its
-    per-call overhead makes its bare rate lower (0.6-0.75 of rollout's, 6-6.5 us more per step), about
-    1% of a single-world env step.
+    The worlds step in one `mujoco.batch.Batch`, which gives model fields per-world values (push's box
+    friction and mass) at no cost; why not `mujoco.rollout`, with the measurements: docs/physics.md.
     """
 
     def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,

@@ -1,4 +1,4 @@
-"""The "real" robot behind one interface (DESIGN §4).
+"""The "real" robot behind one interface (docs/real_robot.md).
 
 A real-robot backend has the training simulation's backend interface (pipeline/envs/sim.py):
 `n_worlds, model, controller_tau, measured(), object_pose(), reset(mask, qpos), step(command) ->
@@ -6,5 +6,5 @@ A real-robot backend has the training simulation's backend interface (pipeline/e
 
 - `twin` (pipeline/real/twin.py): a MuJoCo world of its own at 1 kHz with Franka's safety layer and
   documented, seeded dynamics errors.
-- `log` (pipeline/real/log.py): trajectories recorded on a physical robot, in the trajectory schema.
+- `log` (pipeline/stages/eval_real.py reads real.log_path): trajectories recorded on a physical robot, in the trajectory schema.
 """

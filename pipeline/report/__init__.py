@@ -4,7 +4,7 @@
     write_report(["outputs/runs"], "outputs/report", robustness_roots=["outputs/robustness"])
 
 writes `table.md`, `table.tex`, `table.csv`, `claims.md`, `runs.csv`, `gap.md`, `gap.csv` (the gap
-budget per twin factor) and `figures/*.png` into the output folder (DESIGN.md §5). Modules: `collect` (run folders -> tables), `tables`, `figures`,
+budget per twin factor) and `figures/*.png` into the output folder. Modules: `collect` (run folders -> tables), `tables`, `figures`,
 `claims`. Partial studies work: whatever is missing is listed in the outputs, never fatal.
 """
 from __future__ import annotations

@@ -10,7 +10,7 @@ import sys
 import traceback
 from pathlib import Path
 
-#: A few seconds per run (DESIGN's budgets are overridden, never edited).
+#: A few seconds per run (the budgets are overridden, never edited).
 TINY = [
     "train.frames=2048", "task.ppo.n_envs=16", "task.ppo.steps_per_env=16", "task.ppo.minibatches=2",
     "task.ppo.epochs=1", "eval.episodes=4", "eval.n_envs=4", "task.episode_steps=20",

@@ -1,4 +1,4 @@
-"""The command line as users type it (DESIGN §1), in subprocesses: both `+action_space=X` and
+"""The command line as users type it (README: Commands), in subprocesses: both `+action_space=X` and
 `action_space=X`, `stages=[...]`, every stage module alone, and bad input refused before any work."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MLflow tracking of a Hydra multirun (DESIGN §5): parallel joblib jobs share one SQLite store; each
+"""MLflow tracking of a Hydra multirun: parallel joblib jobs share one SQLite store; each
 job is one run named <task>/<action_space>/seed<k> nested under the sweep's parent run, with the
 resolved config as params, ER as a step metric over frames, the final metrics and the run folder as
 artifacts. A job that fails ends its MLflow run FAILED and the other jobs still finish."""

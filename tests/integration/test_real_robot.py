@@ -1,4 +1,4 @@
-"""The real robot (DESIGN §4): the twin is seeded and deterministic, its dynamics are not the training
+"""The real robot: the twin is seeded and deterministic, its dynamics are not the training
 simulation's, and the `log` backend computes OTE from recorded trajectories exactly as for the twin."""
 from __future__ import annotations
 

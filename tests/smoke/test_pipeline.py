@@ -1,5 +1,5 @@
 """Tiny end-to-end runs: all five stages for every action space on reach and for jv and cv on push,
-in-process through `pipeline.cli.run_stages`. Checks the run folder of DESIGN §5, metrics.json's keys
+in-process through `pipeline.runner.run_stages`. Checks the run folder (README: What a run writes), metrics.json's keys
 and ranges, the trajectory tables' schema, and that the files agree with each other."""
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ def test_end_to_end(tmp_path, task, space):
     np.testing.assert_array_equal(replayed[actions].to_numpy(), real[actions].to_numpy())
     np.testing.assert_array_equal(replayed[["goal_x", "goal_y", "goal_z"]].to_numpy(), real[["goal_x", "goal_y", "goal_z"]].to_numpy())
 
-    # metrics.json: every key of DESIGN §5, each in its valid range.
+    # metrics.json: every key the README lists, each in its valid range.
     metrics = json.loads((run_dir / "metrics.json").read_text())
     missing = [k for k in METRIC_KEYS if k not in metrics]
     assert not missing, f"metrics.json lacks {missing}"
