@@ -31,7 +31,9 @@ def normalize_overrides(overrides: list[str]) -> list[str]:
 def compose_config(overrides: list[str] = (), hydra_config: bool = False) -> DictConfig:
     """The composed config (with Hydra's own settings if asked); Hydra's errors as they are."""
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose(config_name="config", overrides=normalize_overrides(list(overrides)), return_hydra_config=hydra_config)
+        return compose(
+            config_name="config", overrides=normalize_overrides(list(overrides)), return_hydra_config=hydra_config
+        )
 
 
 def compose_checked(overrides: list[str], hydra_config: bool = False) -> DictConfig:

@@ -161,7 +161,9 @@ class TaskConfig:
         _require(self.episode_steps >= 1, f"task.episode_steps={self.episode_steps} must be >= 1")
         _require(self.success_epsilon > 0, f"task.success_epsilon={self.success_epsilon} must be > 0")
         _require(
-            len(self.goal_low) == 3 and len(self.goal_high) == 3 and all(lo <= hi for lo, hi in zip(self.goal_low, self.goal_high)),
+            len(self.goal_low) == 3
+            and len(self.goal_high) == 3
+            and all(lo <= hi for lo, hi in zip(self.goal_low, self.goal_high)),
             f"task.goal_low={list(self.goal_low)} and goal_high={list(self.goal_high)} must be 3 values each with low <= high",
         )
         _positive_list("task.network", self.network)
@@ -372,7 +374,13 @@ def _describe(error: OmegaConfBaseException, key: str | None = None, section=Non
         return unknown_key_message(key)
     wanted, base = schema_type(key, section), key.split("[")[0]
     value = f"={error.value!r}" if getattr(error, "value", None) is not None else ""
-    need = "" if not wanted else f" must be {wanted}" if base == key else f" is not valid in {base}, which must be {wanted}"
+    need = (
+        ""
+        if not wanted
+        else f" must be {wanted}"
+        if base == key
+        else f" is not valid in {base}, which must be {wanted}"
+    )
     return f"{key}{value}{need} ({one_line(str(error.msg).splitlines()[0])})"
 
 
@@ -398,20 +406,23 @@ def schema_keys(path: str, base: str | None = None) -> list[str] | None:
 
 
 def unknown_key_message(full_key: str, base: str | None = None) -> str:
-    """`full_key` is not in the schema: say so, with the keys its section has."""
+    """`full_key` is not in the schema: say so, with the keys its section has (for action_space
+    without a known base, the keys by kind of space)."""
     parent, _, _ = full_key.rpartition(".")
+    text = f"{full_key} is not a config key"
+    if parent == "action_space" and base not in SPACES.bases:
+        common = [f.name for f in dataclasses.fields(ActionSpaceConfig)]
+        own = {
+            b: [f.name for f in dataclasses.fields(cls.Params) if f.name not in common]
+            for b, cls in SPACES.bases.items()
+        }
+        kinds = "; ".join(f"{b}: {', '.join(k) or '-'}" for b, k in own.items())
+        return f"{text}; keys of every action space: name, base, integrator; of the delta spaces: c; of each base space: {kinds}"
     keys = schema_keys(parent, base)
     where = f"keys of {parent}" if parent else "top-level keys"
     if parent == "action_space":
-        where = f"keys of action_space ({base})" if base in SPACES.bases else "keys of every action space"
-    text = f"{full_key} is not a config key"
-    if keys:
-        text += f"; {where}: {', '.join(keys)}"
-    if parent == "action_space" and base not in SPACES.bases:
-        common = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
-        own = {b: [f.name for f in dataclasses.fields(cls.Params) if f.name not in common] for b, cls in SPACES.bases.items()}
-        text += "; and each base space's own: " + "; ".join(f"{b}: {', '.join(k) or '-'}" for b, k in own.items())
-    return text
+        where = f"keys of action_space ({base})"
+    return f"{text}; {where}: {', '.join(keys)}" if keys else text
 
 
 def schema_type(full_key: str, section=None) -> str | None:

@@ -19,8 +19,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Literal, Optional
+from typing import Any, ClassVar, Literal, Optional
 
 import numpy as np
 from omegaconf import MISSING
@@ -581,7 +582,9 @@ INTEGRATORS: dict[str, type[Integrator]] = {
 class ActionSpace:
     """A base space composed with an integrator: the object the environments call."""
 
-    def __init__(self, base: BaseSpace, integrator: type[Integrator] = NoIntegrator, c: float = 1.0, dt: float = 1 / 60):
+    def __init__(
+        self, base: BaseSpace, integrator: type[Integrator] = NoIntegrator, c: float = 1.0, dt: float = 1 / 60
+    ):
         if c <= 0:
             raise ValueError(f"c must be > 0, got {c}")
         self.base = base

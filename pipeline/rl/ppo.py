@@ -40,6 +40,24 @@ def resolve_precision(setting: str) -> str:
     return setting
 
 
+#: Before each space held only its own keys, every conf/action_space/*.yaml held these ten; checkpoints
+#: of that time hashed them all. A key the space does not read is hashed with that value, so that their
+#: fingerprints, and the run folders that hold them, stay valid.
+LEGACY_ACTION_SPACE = {
+    "c": 1.0,
+    "velocity_fraction": 0.5,
+    "torque_fraction": 0.5,
+    "position_min": [0.2, -0.6, 0.0],
+    "position_max": [0.8, 0.6, 0.8],
+    "pose_gain": 5.0,
+}
+
+
+def legacy_action_space(space: dict) -> dict:
+    """The action_space section in the uniform ten-key form the fingerprint hashes."""
+    return LEGACY_ACTION_SPACE | {key: value for key, value in space.items() if value is not None}
+
+
 def fingerprint(cfg: Config) -> str:
     """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
     (the budget train.frames may grow; evaluation, tracking and paths may change)."""
@@ -50,6 +68,7 @@ def fingerprint(cfg: Config) -> str:
 
     setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
+    kept["action_space"] = legacy_action_space(kept["action_space"])
     kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly

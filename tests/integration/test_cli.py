@@ -66,7 +66,7 @@ BAD_INPUT = {
     "unknown-action-space": ("action_space=nope", ["nope", *ACTION_SPACE_NAMES]),
     "unknown-task": ("task=nope", ["nope", "reach", "push"]),
     "negative-stiffness": ("controller.stiffness=[600,-5,600,600,250,150,50]", ["controller.stiffness", "-5", ">= 0"]),
-    "zero-c": ("action_space.c=0", ["action_space.c=0", "> 0"]),
+    "zero-c": ("action_space=mi_delta_jv action_space.c=0", ["action_space.c=0", "> 0"]),
     "velocity-fraction": ("action_space.velocity_fraction=1.5", ["velocity_fraction=1.5", "(0, 1]"]),
     "unknown-stage": ("stages=[nope]", ["nope", *ORDER]),
 }
@@ -81,7 +81,7 @@ BAD_CASES = [(case, "pipeline") for case in BAD_INPUT] + [
 def test_bad_input_fails_before_any_work(tmp_path, case, module):
     override, words = BAD_INPUT[case]
     root = tmp_path / "out"
-    result = cli([override, f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path, module=module, timeout=120)
+    result = cli([*override.split(" "), f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path, module=module, timeout=120)
     assert result.returncode == 2, output(result)
     text = result.stdout + result.stderr
     missing = [w for w in words if w not in text]

@@ -85,3 +85,16 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
     before = ppo.fingerprint(cfg)
     monkeypatch.setattr(ppo, "STATE_LAYOUT", "mujoco.rollout mjSTATE_FULLPHYSICS")
     assert ppo.fingerprint(cfg) != before
+
+
+@pytest.mark.parametrize("space,task,expected", [
+    ("jv", "reach", "2a97dda70e290ab4"), ("jp", "push", "08aff776aa6669fb"), ("jt", "reach", "f29497c66d4a50ca"),
+    ("cp", "push", "76d0b3b98bb3c508"), ("oi_delta_cp", "reach", "e509dca9bbf4dd93"), ("mi_delta_jv", "push", "539d4295d2aaebf6"),
+])
+def test_checkpoints_from_before_the_registry_keep_their_fingerprint(space, task, expected):
+    """Fingerprints computed by the code before each action space held only its own keys (commit
+    3ef2d24): its run folders still resume and evaluate."""
+    from pipeline.compose import load_config
+    from pipeline.rl import ppo
+
+    assert ppo.fingerprint(load_config([f"action_space={space}", f"task={task}", "train.precision=fp32"])) == expected

@@ -25,9 +25,19 @@ from pipeline.runner import run_stages
 pytestmark = pytest.mark.smoke
 
 TINY = [
-    "train.frames=512", "task.ppo.n_envs=16", "task.ppo.steps_per_env=16", "task.ppo.minibatches=2",
-    "task.ppo.epochs=1", "eval.episodes=2", "eval.n_envs=2", "task.episode_steps=10", "train.eval_every=1",
-    "train.checkpoint_every=1", "train.progress=none", "train.torch_threads=1", "real.twin.seeds=[1234]",
+    "train.frames=512",
+    "task.ppo.n_envs=16",
+    "task.ppo.steps_per_env=16",
+    "task.ppo.minibatches=2",
+    "task.ppo.epochs=1",
+    "eval.episodes=2",
+    "eval.n_envs=2",
+    "task.episode_steps=10",
+    "train.eval_every=1",
+    "train.checkpoint_every=1",
+    "train.progress=none",
+    "train.torch_threads=1",
+    "real.twin.seeds=[1234]",
 ]
 
 
@@ -78,7 +88,9 @@ def test_a_fourteenth_space_flows_through_the_whole_pipeline(jpf, tmp_path):
     assert isinstance(cfg.action_space, FilteredJointPosition.Params) and cfg.action_space.smoothing == 0.5
     with pytest.raises(ConfigError, match=r"action_space.smoothing=1.5 must be in \(0, 1\]"):
         validate(compose_config([*jpf, "action_space.smoothing=1.5"]))
-    with pytest.raises(ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jpf\)"):
+    with pytest.raises(
+        ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jpf\)"
+    ):
         validate(compose_config([*jpf, "+action_space.velocity_fraction=0.5"]))
 
     # Env specs: a 7-dimensional action in [-1, 1], a position command.

@@ -10,10 +10,16 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCES = [ROOT / p for p in subprocess.run(["git", "ls-files", "*.py", "*.yaml", "*.md", ".ci/run"], cwd=ROOT,
-                                             capture_output=True, text=True, check=True).stdout.split()]
+SOURCES = [
+    ROOT / p
+    for p in subprocess.run(
+        ["git", "ls-files", "*.py", "*.yaml", "*.md", ".ci/run"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+]
 # A repository path as the docs write it: a top-level folder, then a file with an extension.
-PATH = re.compile(r"(?<![\w/.-])((?:pipeline|conf|docs|bench|scripts|tests)/[\w./-]*\.(?:py|yaml|md|jsonl|csv|json|xml))")
+PATH = re.compile(
+    r"(?<![\w/.-])((?:pipeline|conf|docs|bench|scripts|tests)/[\w./-]*\.(?:py|yaml|md|jsonl|csv|json|xml))"
+)
 
 
 def _named_paths(path: Path) -> set[str]:
@@ -35,4 +41,5 @@ def test_the_trajectory_doc_is_current():
     finally:
         sys.path.pop(0)
     assert (ROOT / "docs" / "trajectories.md").read_text() == trajectory_doc.render(), (
-        "docs/trajectories.md is stale: python scripts/trajectory_doc.py")
+        "docs/trajectories.md is stale: python scripts/trajectory_doc.py"
+    )
