@@ -231,7 +231,7 @@ class RealConfig:
     select_seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     # The gap stage runs for the best `gap_top_k` of the seeds that go to the robot (null: all of them).
     gap_top_k: Optional[int] = None
-    twin: dict[str, Any] = field(default_factory=dict)  # the twin's parameters (pipeline/real/twin.py)
+    twin: dict[str, Any] = field(default_factory=dict)  # the twin's parameters: TwinParams (pipeline/real/twin.py)
 
     def check(self) -> None:
         _one_of("real.backend", self.backend, REAL_BACKENDS)
@@ -251,14 +251,9 @@ class RealConfig:
             f"real.gap_top_k={g} must be null or between 1 and the number of seeds that go to the robot ({k or n})",
         )
         if self.backend == "twin":
-            seeds = self.twin.get("seeds")
-            _require(
-                isinstance(seeds, list)
-                and len(seeds) >= 1
-                and all(isinstance(s, int) for s in seeds)
-                and len(set(seeds)) == len(seeds),
-                f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]",
-            )
+            from pipeline.real.twin import TwinParams  # the twin's parameters are declared there, with their keys
+
+            TwinParams.check_config(self.twin)
 
 
 @dataclass
@@ -303,6 +298,12 @@ class PathsConfig:
 
 
 @dataclass
+class ReportConfig:
+    out_dir: str = MISSING  # the report's folder
+    robustness_glob: str = MISSING  # the velocity-limit sweep's run roots (a glob)
+
+
+@dataclass
 class Config:
     task: TaskConfig = field(default_factory=TaskConfig)
     #: The chosen base space's Params (an ActionSpaceConfig subclass), built by `validate`.
@@ -319,7 +320,7 @@ class Config:
     stages: list[str] = MISSING
     sweep: SweepConfig = field(default_factory=SweepConfig)
     tune: TuneConfig = field(default_factory=TuneConfig)
-    report: dict[str, Any] = field(default_factory=dict)
+    report: ReportConfig = field(default_factory=ReportConfig)
 
     def check(self) -> None:
         """Every section's own check, then the checks that span sections."""

@@ -97,9 +97,9 @@ class JointRateLimiter:
         limits = [JOINT.dq_max if dq_max is None else dq_max,
                   JOINT.ddq_max if ddq_max is None else ddq_max,
                   JOINT.dddq_max if dddq_max is None else dddq_max]
-        self.dq_max, self.ddq_max, self.dddq_max = (self.margin * np.asarray(l, dtype=np.float64) for l in limits)
-        for l in (self.dq_max, self.ddq_max, self.dddq_max):
-            if not (np.all(np.isfinite(l)) and np.all(l > 0)):
+        self.dq_max, self.ddq_max, self.dddq_max = (self.margin * np.asarray(limit, dtype=np.float64) for limit in limits)
+        for limit in (self.dq_max, self.ddq_max, self.dddq_max):
+            if not (np.all(np.isfinite(limit)) and np.all(limit > 0)):
                 raise ValueError("limits must be positive and finite")
         self._jerk_step = self.dddq_max * self.dt  # largest acceleration change per step
         self.approach = float(approach)

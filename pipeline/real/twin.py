@@ -36,43 +36,74 @@ from pipeline.robot.model import JointDynamics, load_pinocchio, load_scene
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+def _key(path: str):
+    """A TwinParams field read from real.twin's key `path` (conf/real/twin.yaml documents each)."""
+    return dataclasses.field(metadata={"key": path})
+
+
 @dataclass(frozen=True)
 class TwinParams:
-    """One draw of the twin. `None` for armature or a box parameter: the training simulation's value."""
+    """One draw of the twin: the parameters of real.twin, each declared once here with its key, and
+    the draw's seed. `None` for armature or a box parameter: the training simulation's value."""
 
-    physics_hz: float
-    constraint_hz: float  # the clock constraints are judged on (the training simulation's controller rate)
-    safety_enabled: bool  # the safety layer at all (never for jt)
-    low_pass: bool  # its low-pass filter
-    rate_limit: bool  # its rate limiter
-    cutoff_hz: float
-    margin: float
-    coulomb_friction: tuple
-    viscous_friction: tuple
-    armature: float | None
-    mass_error: float
-    inertia_error: float
-    com_error: float
-    delay_ms: int
-    q_noise: float
-    dq_noise: float
-    torque_saturation: float
-    box_friction: float | None
-    box_mass: float | None
-    seed: int
+    physics_hz: float = _key("physics_hz")
+    constraint_hz: float = _key("constraint_hz")  # the clock constraints are judged on (the training simulation's)
+    safety_enabled: bool = _key("safety.enabled")  # the safety layer at all (never for jt)
+    low_pass: bool = _key("safety.low_pass")  # its low-pass filter
+    rate_limit: bool = _key("safety.rate_limit")  # its rate limiter
+    cutoff_hz: float = _key("safety.cutoff_hz")
+    margin: float = _key("safety.margin")
+    coulomb_friction: tuple = _key("coulomb_friction")
+    viscous_friction: tuple = _key("viscous_friction")
+    armature: float | None = _key("armature")
+    mass_error: float = _key("mass_error")
+    inertia_error: float = _key("inertia_error")
+    com_error: float = _key("com_error")
+    delay_ms: int = _key("delay_ms")
+    q_noise: float = _key("q_noise")
+    dq_noise: float = _key("dq_noise")
+    torque_saturation: float = _key("torque_saturation")
+    box_friction: float | None = _key("box_friction")
+    box_mass: float | None = _key("box_mass")
+    seed: int = _key("seeds")  # one of real.twin.seeds, each its own draw of the link errors
 
     @classmethod
-    def from_config(cls, twin: dict, seed: int | None = None) -> "TwinParams":
+    def keys(cls) -> list[str]:
+        """real.twin's keys, as dotted paths."""
+        return [f.metadata["key"] for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def check_config(cls, twin: dict) -> None:
+        """real.twin holds exactly these keys and distinct integer seeds; ConfigError naming what is not."""
+        from pipeline.errors import ConfigError
+
+        found = set(_paths(twin))
+        unknown, missing = sorted(found - set(cls.keys())), [k for k in cls.keys() if k not in found]
+        if unknown:
+            raise ConfigError(f"real.twin.{unknown[0]} is not a twin parameter; valid: {', '.join(cls.keys())}")
+        if missing:
+            raise ConfigError(f"real.twin.{missing[0]} is missing (conf/real/twin.yaml has every twin parameter)")
+        seeds = twin["seeds"]
+        if not (isinstance(seeds, list) and seeds and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == len(seeds)):
+            raise ConfigError(
+                f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]"
+            )
+
+    @classmethod
+    def from_config(cls, twin: dict, seed: int | None = None) -> TwinParams:
         """The draw of `seed` (default: the first of twin["seeds"])."""
-        safety = twin["safety"]
-        optional = lambda key: None if twin[key] is None else float(twin[key])  # noqa: E731
-        return cls(float(twin["physics_hz"]), float(twin["constraint_hz"]), bool(safety["enabled"]),
-                   bool(safety["low_pass"]), bool(safety["rate_limit"]), float(safety["cutoff_hz"]),
-                   float(safety["margin"]), tuple(float(v) for v in twin["coulomb_friction"]),
-                   tuple(float(v) for v in twin["viscous_friction"]), optional("armature"), float(twin["mass_error"]),
-                   float(twin["inertia_error"]), float(twin["com_error"]), int(twin["delay_ms"]), float(twin["q_noise"]),
-                   float(twin["dq_noise"]), float(twin["torque_saturation"]), optional("box_friction"),
-                   optional("box_mass"), int(twin["seeds"][0] if seed is None else seed))
+        values = {}
+        for f in dataclasses.fields(cls):
+            value = _lookup(twin, f.metadata["key"])
+            if f.name == "seed":
+                values[f.name] = int(value[0] if seed is None else seed)
+            elif f.type == "tuple":
+                values[f.name] = tuple(float(v) for v in value)
+            elif f.type == "float | None":
+                values[f.name] = None if value is None else float(value)
+            else:
+                values[f.name] = {"float": float, "bool": bool, "int": int}[f.type](value)
+        return cls(**values)
 
     @classmethod
     def draws(cls, twin: dict) -> list["TwinParams"]:
@@ -93,6 +124,20 @@ class TwinParams:
         if scene != "push":
             changes |= {"box_friction": None, "box_mass": None}
         return dataclasses.replace(self, **changes)
+
+
+def _lookup(twin: dict, path: str):
+    for part in path.split("."):
+        twin = twin[part]
+    return twin
+
+
+def _paths(twin: dict, prefix: str = ""):
+    for key, value in twin.items():
+        if isinstance(value, dict):
+            yield from _paths(value, f"{prefix}{key}.")
+        else:
+            yield prefix + key
 
 
 @dataclass(frozen=True)

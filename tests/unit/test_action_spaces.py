@@ -18,7 +18,7 @@ from hypothesis.extra.numpy import arrays
 
 from pipeline.compose import load_config
 from pipeline.control import rotations
-from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, SPACES, ActionSpace, Feedback, JointCommand, JointPosition,
+from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, SPACES, ActionSpace, Feedback, JointCommand,
                                             JointVelocity, MultiStepIntegrator)
 from pipeline.control.targets import JointTargets
 from pipeline.envs.factory import make_action_space

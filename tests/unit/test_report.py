@@ -116,7 +116,7 @@ def tex_table() -> tuple[dict, dict]:
         numbers = [c for c in cells[1:] if c]
         for i, (task, key) in enumerate(TEX_COLUMNS):
             mean, std = numbers[2 * i], numbers[2 * i + 1]
-            parse = lambda c: math.nan if r"\text{-}" in c else float(c.replace(r"\bfseries", ""))
+            parse = lambda c: math.nan if r"\text{-}" in c else float(c.replace(r"\bfseries", ""))  # noqa: E731
             values[(task, label, key)] = (parse(mean), parse(std))
             bold[(task, label, key)] = r"\bfseries" in mean
     return values, bold
