@@ -17,7 +17,8 @@ import pytest
 import yaml
 
 from pipeline.report import claims, collect, tables, write_report
-from pipeline.report.collect import METRIC_KEYS, SPACE_ORDER, IncompleteRunWarning
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES as SPACE_ORDER
+from pipeline.report.collect import METRIC_KEYS, IncompleteRunWarning
 
 TEX = Path(__file__).resolve().parents[3] / "shared" / "reference" / "action-space-study.tex"
 TEX_COLUMNS = [("reach", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv", "ote_rad")] + \
@@ -115,7 +116,7 @@ def tex_table() -> tuple[dict, dict]:
         numbers = [c for c in cells[1:] if c]
         for i, (task, key) in enumerate(TEX_COLUMNS):
             mean, std = numbers[2 * i], numbers[2 * i + 1]
-            parse = lambda c: math.nan if r"\text{-}" in c else float(c.replace(r"\bfseries", ""))
+            parse = lambda c: math.nan if r"\text{-}" in c else float(c.replace(r"\bfseries", ""))  # noqa: E731
             values[(task, label, key)] = (parse(mean), parse(std))
             bold[(task, label, key)] = r"\bfseries" in mean
     return values, bold
