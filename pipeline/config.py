@@ -17,7 +17,8 @@ from pipeline.errors import UserError, one_line, schema_type, unknown_key_messag
 
 TASK_NAMES = ("reach", "push")
 STAGES = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
-REAL_BACKENDS = ("twin", "log")
+REAL_BACKENDS = ("twin", "log", "franka")
+FRANKA_REALTIME = ("enforce", "ignore")
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
@@ -149,6 +150,28 @@ class EvalConfig:
 
 
 @dataclass
+class FrankaConfig:
+    """real=franka: a physical Franka Research 3 through franky-control (pipeline/real/franka.py,
+    docs/real_robot.md). Only read when real.backend=franka."""
+
+    host: Optional[str] = None  # the robot's FCI address (the control box's IP)
+    dry_run: bool = False  # connect, read the state and check it; move nothing
+    confirm: bool = True  # the operator confirms each move to an episode's start (needs a terminal)
+    realtime: str = "enforce"  # libfranka's real-time check: enforce (a robot) | ignore (a simulator only)
+    start_speed: float = 0.1  # the slow joint motion to the start: fraction of Franka's velocity/acceleration/jerk
+    joint_margin: float = 0.05  # rad: every target and measured q stays this far inside Franka's joint limits
+    workspace_min: list[float] = field(default_factory=lambda: [0.15, -0.6, 0.05])  # m, tool position box (base frame)
+    workspace_max: list[float] = field(default_factory=lambda: [0.85, 0.6, 0.9])
+    collision_torque: float = 20.0  # Nm: libfranka's joint collision reflex threshold
+    collision_force: float = 30.0  # N: its Cartesian collision reflex threshold
+    connection_timeout_s: float = 1.0  # no robot state for this long: the connection is lost
+    # The safety layer on the targets (keys of real.twin.safety: enabled, low_pass, rate_limit, cutoff_hz,
+    # margin; unset keys: the paper's) and the clock constraints are judged on (null: sim.physics_hz).
+    safety: dict[str, Any] = field(default_factory=dict)
+    constraint_hz: Optional[float] = None
+
+
+@dataclass
 class RealConfig:
     backend: str = MISSING
     log_path: Optional[str] = None
@@ -159,6 +182,7 @@ class RealConfig:
     # The gap stage runs for the best `gap_top_k` of the seeds that go to the robot (null: all of them).
     gap_top_k: Optional[int] = None
     twin: dict[str, Any] = field(default_factory=dict)
+    franka: FrankaConfig = field(default_factory=FrankaConfig)
 
 
 @dataclass
@@ -273,6 +297,8 @@ def _check(cfg: Config) -> None:
         seeds = cfg.real.twin.get("seeds")
         _require(isinstance(seeds, list) and len(seeds) >= 1 and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == len(seeds),
                  f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]")
+    if cfg.real.backend == "franka":
+        _check_franka(cfg)
     _require(cfg.real.backend == "twin" or "gap" not in list(cfg.stages) + list(cfg.sweep.finish_stages),
              f"the gap stage varies the twin's factors and needs real.backend=twin, not {cfg.real.backend!r}")
     if cfg.sweep.name == "tune":
@@ -282,6 +308,24 @@ def _check(cfg: Config) -> None:
         _require(cfg.tune.frames >= 1, f"tune.frames={cfg.tune.frames} must be >= 1 (each trial's budget per space)")
     bad = [stage for stage in list(cfg.stages) + list(cfg.sweep.finish_stages) if stage not in STAGES]
     _require(not bad, f"stages={list(cfg.stages)} holds unknown stages {bad}; valid: {', '.join(STAGES)}")
+
+
+def _check_franka(cfg: Config) -> None:
+    f = cfg.real.franka
+    _require(bool(f.host), f"real.franka.host={f.host!r} must name the robot's FCI address (its control box's IP), e.g. real.franka.host=172.16.0.2")
+    _require(cfg.task.name == "reach", f"real=franka runs task=reach only, not task={cfg.task.name!r}: push needs the box's pose, "
+             f"which the robot does not measure (record push with your own tracker and bring it in with real=log)")
+    _require(f.realtime in FRANKA_REALTIME, f"real.franka.realtime={f.realtime!r} is unknown; valid: {', '.join(FRANKA_REALTIME)}")
+    _require(0 < f.start_speed <= 1, f"real.franka.start_speed={f.start_speed} must be in (0, 1] (a fraction of Franka's limits)")
+    _require(0 <= f.joint_margin < 0.5, f"real.franka.joint_margin={f.joint_margin} must be in [0, 0.5) rad")
+    _require(len(f.workspace_min) == 3 and len(f.workspace_max) == 3 and all(lo < hi for lo, hi in zip(f.workspace_min, f.workspace_max)),
+             f"real.franka.workspace_min={list(f.workspace_min)} and workspace_max={list(f.workspace_max)} must be 3 values each with min < max")
+    _require(f.collision_torque > 0 and f.collision_force > 0,
+             f"real.franka.collision_torque={f.collision_torque} and collision_force={f.collision_force} must be > 0")
+    _require(f.connection_timeout_s > 0, f"real.franka.connection_timeout_s={f.connection_timeout_s} must be > 0")
+    keys = {"enabled", "low_pass", "rate_limit", "cutoff_hz", "margin"}
+    _require(set(f.safety) <= keys, f"real.franka.safety has unknown keys {sorted(set(f.safety) - keys)}; valid: {', '.join(sorted(keys))}")
+    _require(f.constraint_hz is None or f.constraint_hz > 0, f"real.franka.constraint_hz={f.constraint_hz} must be null or > 0")
 
 
 def validate(cfg: DictConfig) -> Config:

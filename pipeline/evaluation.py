@@ -24,6 +24,23 @@ from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
 Policy = Callable[[np.ndarray], np.ndarray]  # observations (N, obs_dim) -> actions (N, k)
 
 
+class EpisodeAborted(Exception):
+    """A backend stopped the episode (a physical robot's reflex, lost connection or failed safety
+    check): `reason` in plain words; `rows` the trajectory recorded up to then, the aborted episode's
+    rows last, filled in by the evaluation loops as the exception passes them; `episodes` the ids of
+    the episodes it cut short."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+        self.rows: pd.DataFrame | None = None
+        self.episodes: list[int] = []
+
+    def prepend(self, tables: list[pd.DataFrame]) -> None:
+        """Put the tables recorded before this one's in front of its rows."""
+        self.rows = pd.concat([*tables, *([] if self.rows is None else [self.rows])], ignore_index=True) if tables else self.rows
+
+
 def deterministic_policy(actor_head: torch.nn.Module) -> Policy:
     """The mean action of a GaussianHead, clipped to [-1, 1]."""
 
@@ -85,15 +102,20 @@ def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_
     start_columns = _start_columns(start, active)
     tables = []
     recording = active.copy()
-    for step in range(env.episode_steps):
-        result = env.step(policy(obs))
-        rows = _rows(result.record, np.full(env.n_worlds, -1), step) | start_columns
-        rows["episode"][active] = episode_ids
-        tables.append(pd.DataFrame({k: v[recording] for k, v in rows.items()}))
-        recording &= ~result.record["object_lost"]
-        obs = result.obs
-        if not recording.any():
-            break
+    try:
+        for step in range(env.episode_steps):
+            result = env.step(policy(obs))
+            rows = _rows(result.record, np.full(env.n_worlds, -1), step) | start_columns
+            rows["episode"][active] = episode_ids
+            tables.append(pd.DataFrame({k: v[recording] for k, v in rows.items()}))
+            recording &= ~result.record["object_lost"]
+            obs = result.obs
+            if not recording.any():
+                break
+    except EpisodeAborted as aborted:
+        aborted.episodes = [int(e) for e in episode_ids]
+        aborted.prepend(tables)
+        raise
     return pd.concat(tables, ignore_index=True)
 
 
@@ -139,7 +161,11 @@ def evaluate_reach(env: PandaVecEnv, policy: Policy, goals: np.ndarray, episodes
         active = np.zeros(env.n_worlds, bool)
         active[: len(ids)] = True
         start = env.task.sample_start(env.rng, len(ids), goal=goal_sequence[ids])
-        tables.append(run_episodes(env, policy, start, ids, active))
+        try:
+            tables.append(run_episodes(env, policy, start, ids, active))
+        except EpisodeAborted as aborted:
+            aborted.prepend(tables)
+            raise
     return pd.concat(tables, ignore_index=True)
 
 
@@ -155,7 +181,11 @@ def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int, area_margin: 
         active = np.zeros(n, bool)
         active[:count] = True
         start = task.sample_start(env.rng, count, obj=objects[:count])
-        table = run_episodes(env, policy, start, np.arange(next_id, next_id + count), active)
+        try:
+            table = run_episodes(env, policy, start, np.arange(next_id, next_id + count), active)
+        except EpisodeAborted as aborted:
+            aborted.prepend(tables)
+            raise
         tables.append(table)
         final = table.loc[table.groupby("episode")["step"].idxmax()].sort_values("episode")
         end = final[["obj_x", "obj_y", "obj_z"]].to_numpy()
