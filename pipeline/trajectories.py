@@ -27,6 +27,9 @@ the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
                                          launched above it: pipeline/envs/table.py)
     twin_seed                            eval_real on the twin only: the twin draw (real.twin.seeds) of the
                                          episode; episode ids run on across draws. Optional.
+    aborted                              eval_real on real=franka only: the episode was cut short (a reflex, a
+                                         lost connection, a failed check, Ctrl-C) and holds the steps recorded
+                                         until then. Optional.
 
 Units are SI throughout. `write_trajectories` writes atomically, so a crash never leaves half a file.
 """

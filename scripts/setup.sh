@@ -18,3 +18,6 @@ PYTHON=${PYTHON:-python3}
 # torch==2.13.0 is pinned in pyproject.toml: pip takes the CPU build from this machine's local index.
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q -e '.[test]'
+# real=franka's client and simulator (wheels for Linux x86_64 only): where none fits, test_franka.py skips.
+.venv/bin/python -m pip install -q -e '.[test,robot]' \
+  || echo "warning: franky-control/franky-sim do not install here; real=franka and tests/integration/test_franka.py are unavailable" >&2

@@ -7,7 +7,7 @@ select_seeds: [0, 1, 2, 3, 4]
 gap_top_k: null
 twin: {}
 franka:
-  host: null                # the robot's FCI address, e.g. 172.16.0.2 (required)
+  host: ???                 # the robot's FCI address, e.g. 172.16.0.2 (required)
   dry_run: false            # true: connect, read the state and check it; move nothing
   confirm: true             # the operator confirms each move to an episode's start (false: unattended)
   realtime: enforce         # libfranka refuses a kernel without real-time scheduling; ignore: simulators only

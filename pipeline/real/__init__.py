@@ -6,5 +6,6 @@ A real-robot backend has the training simulation's backend interface (pipeline/e
 
 - `twin` (pipeline/real/twin.py): a MuJoCo world of its own at 1 kHz with Franka's safety layer and
   documented, seeded dynamics errors.
-- `log` (pipeline/real/log.py): trajectories recorded on a physical robot, in the trajectory schema.
+- `log` (pipeline/stages/eval_real.py): trajectories recorded on a physical robot, in the trajectory schema.
+- `franka` (pipeline/real/franka.py): a Franka Research 3 driven through franky-control, one world.
 """

@@ -16,7 +16,7 @@ from pipeline.control.action_spaces import ACTION_SPACE_NAMES, BASE_SPACES, INTE
 GROUPS = sorted(p.name for p in Path(CONF_DIR).iterdir() if p.is_dir())
 OPTIONS = [(group, f.stem) for group in GROUPS for f in sorted((Path(CONF_DIR) / group).glob("*.yaml"))]
 # Values an option leaves for the user to give on the command line (YAML `???`).
-REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"]}
+REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"], ("real", "franka"): ["real.franka.host=172.16.0.2"]}
 
 
 def _override(group: str, option: str) -> str:
