@@ -98,11 +98,11 @@ def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_
     every policy step. An episode whose object left the table ends at that step (its world steps on,
     unrecorded). Requires an env built with track_constraints=True."""
     active = np.ones(env.n_worlds, bool) if active is None else active
-    obs = env.reset(active, start)
     start_columns = _start_columns(start, active)
     tables = []
     recording = active.copy()
     try:
+        obs = env.reset(active, start)
         for step in range(env.episode_steps):
             result = env.step(policy(obs))
             rows = _rows(result.record, np.full(env.n_worlds, -1), step) | start_columns

@@ -206,10 +206,14 @@ class FrankaBackend:
         realtime = franky.RealtimeConfig.Enforce if self.cfg.realtime == "enforce" else franky.RealtimeConfig.Ignore
         try:
             robot = franky.Robot(self.cfg.host, realtime_config=realtime)
-            robot.recover_from_errors() if robot.has_errors else None
-            robot.set_collision_behavior(float(self.cfg.collision_torque), float(self.cfg.collision_force))
+            errors = _flag_words(robot.state.current_errors) if robot.has_errors else []
+            if not errors:
+                robot.set_collision_behavior(float(self.cfg.collision_torque), float(self.cfg.collision_force))
         except Exception as error:  # franky's exceptions: said in plain words, before any motion
             raise UserError(f"real.franka.host={self.cfg.host}: {explain(error)}") from error
+        if errors:  # e.g. a reflex of an earlier run: the operator looks at the arm before it moves again
+            raise UserError(f"real.franka.host={self.cfg.host}: the robot reports errors ({'; '.join(errors)}): "
+                            f"free the arm and recover in Desk, then run again")
         return robot
 
     def _read_state(self) -> None:
@@ -255,6 +259,7 @@ class FrankaBackend:
         franky = self.franky
         try:
             self.robot.move(franky.JointMotion(start, relative_dynamics_factor=float(self.cfg.start_speed)))
+            self._await_idle()  # a position motion's loop ends a little after it returns; the torque motion needs it ended
             self._read_state()
             stream = _Stream(franky)
             motion = franky.JointImpedanceTrackingMotion(stiffness=self.impedance.stiffness, damping=self.impedance.damping,
@@ -346,8 +351,17 @@ class FrankaBackend:
                 self.robot.move(self.franky.TorqueStopMotion(), asynchronous=True)
             if wait:
                 self.robot.join_motion(timeout=5.0)
+                self._await_idle()
         except Exception as error:  # the motion had failed already: report it, the robot holds itself
             print(f"real.franka: stopping the robot: {explain(error, self.robot)}", file=sys.stderr)
+
+    def _await_idle(self, timeout: float = 5.0) -> None:
+        """Until no control loop runs (franky refuses a motion of another type while one does)."""
+        deadline = time.monotonic() + timeout
+        while self.robot.is_in_control:
+            self.robot.join_motion(timeout=0.05)
+            if time.monotonic() > deadline:
+                raise EpisodeAborted(f"the robot's previous motion did not end within {timeout} s")
 
     def close(self) -> None:
         try:

@@ -22,6 +22,7 @@ import numpy as np
 HOST = "127.0.0.1"
 BASE = ["tracking=none", "real=franka", f"real.franka.host={HOST}", "real.franka.realtime=ignore",
         "real.franka.confirm=false", "real.franka.start_speed=0.5", "eval.episodes=2", "eval.n_envs=1",
+        "real.franka.connection_timeout_s=10",  # a loaded machine can starve the simulator for a while; libfranka times out first
         "task.episode_steps=20", "train.progress=none", "train.torch_threads=1"]
 
 
