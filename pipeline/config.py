@@ -24,7 +24,8 @@ __all__ = ["Config", "ConfigError", "validate"]
 
 TASK_NAMES = ("reach", "push")
 STAGES = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
-REAL_BACKENDS = ("twin", "log")
+REAL_BACKENDS = ("twin", "log", "franka")
+FRANKA_REALTIME = ("enforce", "ignore")
 PRECISIONS = ("auto", "fp32", "bf16")
 PROGRESS = ("auto", "bar", "log", "none")
 
@@ -225,6 +226,43 @@ class EvalConfig:
 
 
 @dataclass
+class FrankaConfig:
+    """real=franka: a physical Franka Research 3 through franky-control (pipeline/real/franka.py,
+    docs/real_robot.md). Only read when real.backend=franka."""
+
+    host: Optional[str] = None  # the robot's FCI address (the control box's IP)
+    dry_run: bool = False  # connect, read the state and check it; move nothing
+    confirm: bool = True  # the operator confirms each move to an episode's start (needs a terminal)
+    realtime: str = "enforce"  # libfranka's real-time check: enforce (a robot) | ignore (a simulator only)
+    start_speed: float = 0.1  # the slow joint motion to the start: fraction of Franka's velocity/acceleration/jerk
+    joint_margin: float = 0.05  # rad: every target and measured q stays this far inside Franka's joint limits
+    workspace_min: list[float] = field(default_factory=lambda: [0.15, -0.6, 0.05])  # m, tool position box (base frame)
+    workspace_max: list[float] = field(default_factory=lambda: [0.85, 0.6, 0.9])
+    collision_torque: float = 20.0  # Nm: libfranka's joint collision reflex threshold
+    collision_force: float = 30.0  # N: its Cartesian collision reflex threshold
+    connection_timeout_s: float = 1.0  # no robot state for this long: the connection is lost
+    # The safety layer on the targets (keys of real.twin.safety: enabled, low_pass, rate_limit, cutoff_hz,
+    # margin; unset keys: the paper's) and the clock constraints are judged on (null: sim.physics_hz).
+    safety: dict[str, Any] = field(default_factory=dict)
+    constraint_hz: Optional[float] = None
+
+    def check(self) -> None:
+        f = self  # real.franka
+        _require(bool(f.host), f"real.franka.host={f.host!r} must name the robot's FCI address (its control box's IP), e.g. real.franka.host=172.16.0.2")
+        _require(f.realtime in FRANKA_REALTIME, f"real.franka.realtime={f.realtime!r} is unknown; valid: {', '.join(FRANKA_REALTIME)}")
+        _require(0 < f.start_speed <= 1, f"real.franka.start_speed={f.start_speed} must be in (0, 1] (a fraction of Franka's limits)")
+        _require(0 <= f.joint_margin < 0.5, f"real.franka.joint_margin={f.joint_margin} must be in [0, 0.5) rad")
+        _require(len(f.workspace_min) == 3 and len(f.workspace_max) == 3 and all(lo < hi for lo, hi in zip(f.workspace_min, f.workspace_max)),
+                 f"real.franka.workspace_min={list(f.workspace_min)} and workspace_max={list(f.workspace_max)} must be 3 values each with min < max")
+        _require(f.collision_torque > 0 and f.collision_force > 0,
+                 f"real.franka.collision_torque={f.collision_torque} and collision_force={f.collision_force} must be > 0")
+        _require(f.connection_timeout_s > 0, f"real.franka.connection_timeout_s={f.connection_timeout_s} must be > 0")
+        keys = {"enabled", "low_pass", "rate_limit", "cutoff_hz", "margin"}
+        _require(set(f.safety) <= keys, f"real.franka.safety has unknown keys {sorted(set(f.safety) - keys)}; valid: {', '.join(sorted(keys))}")
+        _require(f.constraint_hz is None or f.constraint_hz > 0, f"real.franka.constraint_hz={f.constraint_hz} must be null or > 0")
+
+
+@dataclass
 class RealConfig:
     backend: str = MISSING  # one of REAL_BACKENDS; each backend reads its own sub-section (twin: real.twin)
     log_path: Optional[str] = None
@@ -235,6 +273,7 @@ class RealConfig:
     # The gap stage runs for the best `gap_top_k` of the seeds that go to the robot (null: all of them).
     gap_top_k: Optional[int] = None
     twin: dict[str, Any] = field(default_factory=dict)  # the twin's parameters: TwinParams (pipeline/real/twin.py)
+    franka: FrankaConfig = field(default_factory=FrankaConfig)  # real=franka's robot and safety settings
 
     def check(self) -> None:
         _one_of("real.backend", self.backend, REAL_BACKENDS)
@@ -257,6 +296,8 @@ class RealConfig:
             from pipeline.real.twin import TwinParams  # the twin's parameters are declared there, with their keys
 
             TwinParams.check_config(self.twin)
+        if self.backend == "franka":
+            self.franka.check()
 
 
 @dataclass
@@ -332,6 +373,11 @@ class Config:
             section.check()
         if self.sweep.name == "tune":
             self.tune.check()
+        _require(
+            self.real.backend != "franka" or self.task.name == "reach",
+            f"real=franka runs task=reach only, not task={self.task.name!r}: push needs the box's pose, which the robot "
+            "does not measure (record push with your own tracker and bring it in with real=log)",
+        )
         stages = list(self.stages) + list(self.sweep.finish_stages)
         _require(
             self.real.backend == "twin" or "gap" not in stages,

@@ -21,7 +21,7 @@ OPTIONS = [(group, f.stem) for group in GROUPS for f in sorted((Path(CONF_DIR) /
 SPACE_FILES = sorted((Path(CONF_DIR) / "action_space").glob("[!_]*.yaml"))
 COMMON = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
 # Values an option leaves for the user to give on the command line (YAML `???`).
-REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"]}
+REQUIRED = {("real", "log"): ["real.log_path=recorded.parquet"], ("real", "franka"): ["real.franka.host=172.16.0.2"]}
 
 
 def _override(group: str, option: str) -> str:
