@@ -22,6 +22,7 @@ The env and its bounds are timed in alternating segments of 0.3 s, so that all s
 same machine: on a shared 2-core VM a rate drifts by 30% within seconds, while their ratio holds;
 a fraction is the median over rounds of the env's segment rate over the bound's.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -73,8 +74,16 @@ class PhysicsBound:
 
     def run(self, steps: int) -> None:
         for _ in range(steps):
-            self.pool.rollout(self.models, self.data, self.state, self.control, state=self.out_state,
-                              sensordata=self.out_sensor, nstep=self.substeps, skip_checks=True)
+            self.pool.rollout(
+                self.models,
+                self.data,
+                self.state,
+                self.control,
+                state=self.out_state,
+                sensordata=self.out_sensor,
+                nstep=self.substeps,
+                skip_checks=True,
+            )
             self.state = np.ascontiguousarray(self.out_state[:, -1])
 
     def close(self) -> None:
@@ -95,8 +104,9 @@ class BatchBound:
 
     def run(self, steps: int) -> None:
         for _ in range(steps):
-            self.records = self.batch.rollout(self.substeps, self.control, record=("qpos", "qvel", "sensordata"),
-                                              out=self.records)
+            self.records = self.batch.rollout(
+                self.substeps, self.control, record=("qpos", "qvel", "sensordata"), out=self.records
+            )
 
     def close(self) -> None:
         self.batch = None
@@ -130,7 +140,9 @@ class GymnasiumSingle:
 
         self.env = gymnasium.make(f"ActionSpaceStudy/Panda{task.capitalize()}-v0", action_space=space)
         self.env.reset(seed=0)
-        self.actions = np.random.default_rng(0).uniform(-1, 1, (4096, self.env.action_space.shape[0])).astype(np.float32)
+        self.actions = (
+            np.random.default_rng(0).uniform(-1, 1, (4096, self.env.action_space.shape[0])).astype(np.float32)
+        )
         self.i = 0
 
     def run(self, steps: int) -> None:
@@ -162,7 +174,7 @@ def interleaved_rates(runners, n_envs: int, seconds: float, segment: float = 0.3
     elapsed, steps, ratios = [0.0] * k, [0] * k, []
     while sum(elapsed) < seconds or len(ratios) < 3:
         rates = [0.0] * k
-        for i in (range(k) if len(ratios) % 2 == 0 else reversed(range(k))):
+        for i in range(k) if len(ratios) % 2 == 0 else reversed(range(k)):
             start = time.perf_counter()
             runners[i].run(chunk[i])
             took = time.perf_counter() - start
@@ -181,7 +193,9 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="measuring time per point (env and bounds together)")
     parser.add_argument("--spaces", nargs="+", choices=ACTION_SPACE_NAMES, help="only these action spaces")
     parser.add_argument("--sizes", nargs="+", type=int, help="only these N")
-    parser.add_argument("--repeat", type=int, default=1, help="measure each point this many times (adds a 'repeat' key)")
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="measure each point this many times (adds a 'repeat' key)"
+    )
     parser.add_argument("--gym", action="store_true", help="the single Gymnasium env (N=1) instead of the TorchRL env")
     parser.add_argument("--tasks", nargs="+", choices=("reach", "push"), default=("reach", "push"))
     args = parser.parse_args()
@@ -193,13 +207,25 @@ def main() -> None:
             task_cfg = load_config([f"task={task}"])
             bound, batch_bound = PhysicsBound(task_cfg, n_envs), BatchBound(task_cfg, n_envs)
             for space in spaces:
-                env = GymnasiumSingle(task, space) if args.gym else RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
+                env = (
+                    GymnasiumSingle(task, space)
+                    if args.gym
+                    else RandomActions(load_config([f"task={task}", f"action_space={space}"]), n_envs)
+                )
                 for repeat in range(args.repeat):
                     (rate, bound_rate, batch_rate), (fraction, batch_fraction) = interleaved_rates(
-                        [env, bound, batch_bound], n_envs, args.seconds)
-                    row = {"task": task, "action_space": space, "n_envs": n_envs, "steps_per_s": round(rate),
-                           "bound_steps_per_s": round(bound_rate), "fraction_of_bound": round(fraction, 3),
-                           "batch_bound_steps_per_s": round(batch_rate), "fraction_of_batch_bound": round(batch_fraction, 3)}
+                        [env, bound, batch_bound], n_envs, args.seconds
+                    )
+                    row = {
+                        "task": task,
+                        "action_space": space,
+                        "n_envs": n_envs,
+                        "steps_per_s": round(rate),
+                        "bound_steps_per_s": round(bound_rate),
+                        "fraction_of_bound": round(fraction, 3),
+                        "batch_bound_steps_per_s": round(batch_rate),
+                        "fraction_of_batch_bound": round(batch_fraction, 3),
+                    }
                     row |= {"env": "gymnasium"} if args.gym else {}
                     print(json.dumps(row | ({"repeat": repeat} if args.repeat > 1 else {})), flush=True)
                 env.close()

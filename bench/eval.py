@@ -14,6 +14,7 @@ distinct variant of pipeline/real/gap.py):
     python bench/eval.py --quick      # twin, reach, jv
     python bench/eval.py --stages     # eval_real with K draws and the gap stage, both tasks, jv and jt
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,8 +34,14 @@ from pipeline.rl.ppo import network_sizes
 
 def measure(backend: str, task: str, space: str, episodes: int) -> dict:
     cfg = load_config([f"task={task}", f"action_space={space}", "sim.n_threads=1"])
-    env = (make_twin_env(cfg, 1, seed=0, n_threads=1) if backend == "twin" else make_sim_env(cfg, 1, seed=0, track_constraints=True))
-    actor, _, _ = make_agent(env.task.obs_dim, env.action_space.dim, network_sizes(cfg), -0.5, Bounded(-1.0, 1.0, (env.action_space.dim,)))
+    env = (
+        make_twin_env(cfg, 1, seed=0, n_threads=1)
+        if backend == "twin"
+        else make_sim_env(cfg, 1, seed=0, track_constraints=True)
+    )
+    actor, _, _ = make_agent(
+        env.task.obs_dim, env.action_space.dim, network_sizes(cfg), -0.5, Bounded(-1.0, 1.0, (env.action_space.dim,))
+    )
     policy = deterministic_policy(actor.module[0].module)
     start = time.perf_counter()
     for episode in range(episodes):
@@ -42,8 +49,13 @@ def measure(backend: str, task: str, space: str, episodes: int) -> dict:
     seconds = (time.perf_counter() - start) / episodes
     env.close()
     simulated = cfg.task.episode_steps / cfg.sim.policy_hz
-    return {"backend": backend, "task": task, "action_space": space, "seconds_per_episode": round(seconds, 3),
-            "realtime_factor": round(simulated / seconds, 2)}
+    return {
+        "backend": backend,
+        "task": task,
+        "action_space": space,
+        "seconds_per_episode": round(seconds, 3),
+        "realtime_factor": round(simulated / seconds, 2),
+    }
 
 
 def measure_stages(task: str, space: str) -> list[dict]:
@@ -54,7 +66,9 @@ def measure_stages(task: str, space: str) -> list[dict]:
 
     cfg = load_config([f"task={task}", f"action_space={space}"])
     env = make_sim_env(cfg, 1, seed=0)
-    actor, _, _ = make_agent(env.task.obs_dim, env.action_space.dim, network_sizes(cfg), -0.5, Bounded(-1.0, 1.0, (env.action_space.dim,)))
+    actor, _, _ = make_agent(
+        env.task.obs_dim, env.action_space.dim, network_sizes(cfg), -0.5, Bounded(-1.0, 1.0, (env.action_space.dim,))
+    )
     env.close()
     policy = deterministic_policy(actor.module[0].module)
     draws = TwinParams.draws(dict(cfg.real.twin))
@@ -65,8 +79,10 @@ def measure_stages(task: str, space: str) -> list[dict]:
     _, result = gap.measure(cfg, policy)
     budget = time.perf_counter() - start
     common = {"task": task, "action_space": space, "draws": len(draws)}
-    return [{"stage": "eval_real", **common, "evaluations": len(draws), "seconds": round(real, 1)},
-            {"stage": "gap", **common, "evaluations": result["evaluations"], "seconds": round(budget, 1)}]
+    return [
+        {"stage": "eval_real", **common, "evaluations": len(draws), "seconds": round(real, 1)},
+        {"stage": "gap", **common, "evaluations": result["evaluations"], "seconds": round(budget, 1)},
+    ]
 
 
 def main() -> None:
@@ -84,8 +100,16 @@ def main() -> None:
                 for line in measure_stages(task, space):
                     print(json.dumps(line), flush=True)
         return
-    points = [("twin", "reach", "jv")] if args.quick else [
-        (backend, task, space) for backend in ("sim", "twin") for task in ("reach", "push") for space in ("jv", "jp", "jt", "cv", "cp")]
+    points = (
+        [("twin", "reach", "jv")]
+        if args.quick
+        else [
+            (backend, task, space)
+            for backend in ("sim", "twin")
+            for task in ("reach", "push")
+            for space in ("jv", "jp", "jt", "cv", "cp")
+        ]
+    )
     for backend, task, space in points:
         print(json.dumps(measure(backend, task, space, args.episodes)), flush=True)
 

@@ -17,6 +17,7 @@ A long measurement is made in parts: each run appends its line as soon as it is 
     python bench/learning.py --task push --spaces jv --seeds 0 -- train.precision=fp32
     python bench/learning.py --task reach --spaces all --seeds 0 --root outputs/learning   # keep the runs
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,9 +43,15 @@ OUT = ROOT / "docs" / "bench" / "learning.jsonl"
 
 def commit() -> str:
     """HEAD's short hash, with '+' when the tree has uncommitted changes to tracked code or config."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "pipeline", "conf"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()
+    head = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no", "pipeline", "conf"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     return head + ("+" if dirty else "")
 
 
@@ -70,26 +77,54 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
     return int(row["frames"]), round(float(row["seconds"]), 1)
 
 
-def measure(task: str, space: str, seed: int, root: Path, overrides: list[str], threads: int | None = None,
-            code: str | None = None) -> dict:
+def measure(
+    task: str,
+    space: str,
+    seed: int,
+    root: Path,
+    overrides: list[str],
+    threads: int | None = None,
+    code: str | None = None,
+) -> dict:
     """One run's JSON line; `code` is the commit whose modules this process imported (default: HEAD now)."""
     # The thread counts change the speed, not what is learned: they are a field of their own, not an override.
     thread_overrides = [f"sim.n_threads={threads}", f"train.torch_threads={threads}"] if threads else []
-    cfg = compose_config([f"task={task}", f"action_space={space}", f"seed={seed}", "stages=[train,eval_sim]",
-                          "tracking=none", "train.progress=none", f"paths.root={root}"] + thread_overrides + overrides)
+    cfg = compose_config(
+        [
+            f"task={task}",
+            f"action_space={space}",
+            f"seed={seed}",
+            "stages=[train,eval_sim]",
+            "tracking=none",
+            "train.progress=none",
+            f"paths.root={root}",
+        ]
+        + thread_overrides
+        + overrides
+    )
     run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
     log = pd.read_csv(run_dir / "train.csv")
     curve = "sr_grid" if task == "reach" else "success"
     graded = log.dropna(subset=[curve])
     to_80, to_95 = first_reaching(graded, curve, 0.8), first_reaching(graded, curve, 0.95)
     return {
-        "task": task, "action_space": space, "seed": seed,
+        "task": task,
+        "action_space": space,
+        "seed": seed,
         "sr_sim": round(metrics.success_rate(pd.read_parquet(run_dir / "eval_sim.parquet")), 4),
-        "frames_to_80": to_80[0], "seconds_to_80": to_80[1], "frames_to_95": to_95[0], "seconds_to_95": to_95[1],
-        "curve": curve, "frames": int(log["frames"].iloc[-1]), "seconds": round(float(log["seconds"].iloc[-1]), 1),
+        "frames_to_80": to_80[0],
+        "seconds_to_80": to_80[1],
+        "frames_to_95": to_95[0],
+        "seconds_to_95": to_95[1],
+        "curve": curve,
+        "frames": int(log["frames"].iloc[-1]),
+        "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
-        "precision": resolve_precision(str(cfg.train.precision)), "threads": int(cfg.train.torch_threads),
-        "overrides": overrides, "setup": setup_id(cfg), "commit": code or commit(),
+        "precision": resolve_precision(str(cfg.train.precision)),
+        "threads": int(cfg.train.torch_threads),
+        "overrides": overrides,
+        "setup": setup_id(cfg),
+        "commit": code or commit(),
     }
 
 
@@ -100,8 +135,12 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--root", default=None, help="paths.root of the runs, kept (default: a temporary folder)")
     parser.add_argument("--out", default=str(OUT), help="the JSON lines file to append to ('-': print only)")
-    parser.add_argument("--threads", type=int, default=None,
-                        help="sim.n_threads and train.torch_threads (default: the config's 2); 1 degrades gracefully on a busy machine")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="sim.n_threads and train.torch_threads (default: the config's 2); 1 degrades gracefully on a busy machine",
+    )
     parser.add_argument("overrides", nargs="*", help="config overrides after '--', e.g. train.frames=500000")
     args = parser.parse_args()
     spaces = list(ACTION_SPACE_NAMES) if args.spaces == ["all"] else args.spaces

@@ -8,6 +8,7 @@ segments. Prints one JSON object per line:
 
     python bench/per_world_models.py
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,8 +40,18 @@ def main() -> None:
         fields["geom_friction"][:, geom, 0] = rng.uniform(0.5, 1.0, n_envs)
         (rate, shared_rate), (ratio,) = interleaved_rates([per_world, shared], n_envs, args.seconds)
         shared.close(), per_world.close()
-        print(json.dumps({"task": "push", "n_envs": n_envs, "per_world_steps_per_s": round(rate),
-                          "shared_steps_per_s": round(shared_rate), "ratio": round(ratio, 3)}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "task": "push",
+                    "n_envs": n_envs,
+                    "per_world_steps_per_s": round(rate),
+                    "shared_steps_per_s": round(shared_rate),
+                    "ratio": round(ratio, 3),
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

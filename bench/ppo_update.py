@@ -7,6 +7,7 @@ precision, minibatch size):
     python bench/ppo_update.py                          # reach and push, jv and jt networks, 2048
     python bench/ppo_update.py --tasks push --minibatch 2048 4096
 """
+
 from __future__ import annotations
 
 import argparse
@@ -57,8 +58,14 @@ def measure(task: str, space: str, precision: str, size: int, threads: int, repe
         if i >= 3:
             times.append(time.perf_counter() - start)
     vec_env.close()
-    return {"task": task, "network": space, "precision": precision, "minibatch": size,
-            "ms_per_update": round(1000 * statistics.median(times), 2), "threads": threads}
+    return {
+        "task": task,
+        "network": space,
+        "precision": precision,
+        "minibatch": size,
+        "ms_per_update": round(1000 * statistics.median(times), 2),
+        "threads": threads,
+    }
 
 
 def main() -> None:

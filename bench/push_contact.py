@@ -21,6 +21,7 @@ mass is written without recomputing MuJoCo's derived constants, as before the fi
     python bench/push_contact.py --stale-constants     # the same before the fix
     python bench/push_contact.py --scenarios press_drag --seeds 0 1 2 3
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,7 +38,12 @@ from pipeline.envs.tasks import EpisodeStart
 from pipeline.robot.limits import N_JOINTS, Q_DEFAULT
 
 BOX = slice(N_JOINTS, N_JOINTS + 3)
-SCENARIOS = {"press_drag": ["jv"], "chase": ["jv"], "random": ["jv", "jp", "cp", "jt"], "bang": ["jv", "jp", "cp", "jt"]}
+SCENARIOS = {
+    "press_drag": ["jv"],
+    "chase": ["jv"],
+    "random": ["jv", "jp", "cp", "jt"],
+    "bang": ["jv", "jp", "cp", "jt"],
+}
 
 
 def towards(env, target: np.ndarray) -> np.ndarray:
@@ -72,7 +78,11 @@ class Recorder:
         self.unstable += int(result.unstable.sum())
         box = b.qpos[:, BOX]
         table = env.table
-        over = np.all((box[:, :2] >= table.low) & (box[:, :2] <= table.high), axis=1) & (box[:, 2] > table.top) & ~result.unstable
+        over = (
+            np.all((box[:, :2] >= table.low) & (box[:, :2] <= table.high), axis=1)
+            & (box[:, 2] > table.top)
+            & ~result.unstable
+        )
         self.off |= ~over & ~result.unstable
         z = box[:, 2] - self.rest
         self.rise = np.where(over, np.maximum(self.rise, z), self.rise)
@@ -89,10 +99,16 @@ class Recorder:
                 self.penetration[pair] = max(self.penetration.get(pair, 0.0), float(-c.dist))
 
     def summary(self) -> dict:
-        return {"launched": int((self.rise > 0.1).sum()), "off_table": int(self.off.sum()), "object_lost": self.lost,
-                "unstable": self.unstable, "max_rise_mm": round(1000 * float(self.rise.max()), 1),
-                "max_sink_mm": round(1000 * float(self.sink.max()), 1), "max_box_speed": round(float(self.speed.max()), 2),
-                "penetration_mm": {k: round(1000 * v, 1) for k, v in sorted(self.penetration.items())}}
+        return {
+            "launched": int((self.rise > 0.1).sum()),
+            "off_table": int(self.off.sum()),
+            "object_lost": self.lost,
+            "unstable": self.unstable,
+            "max_rise_mm": round(1000 * float(self.rise.max()), 1),
+            "max_sink_mm": round(1000 * float(self.sink.max()), 1),
+            "max_box_speed": round(float(self.speed.max()), 2),
+            "penetration_mm": {k: round(1000 * v, 1) for k, v in sorted(self.penetration.items())},
+        }
 
 
 def run(scenario: str, space: str, n: int, seed: int) -> dict:
@@ -134,15 +150,22 @@ def main() -> None:
     parser.add_argument("--spaces", nargs="+", help="only these action spaces (default: each scenario's)")
     parser.add_argument("--n", type=int, default=16, help="worlds per run")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
-    parser.add_argument("--stale-constants", action="store_true", help="skip mj_setConst after randomising the box (before the fix)")
+    parser.add_argument(
+        "--stale-constants", action="store_true", help="skip mj_setConst after randomising the box (before the fix)"
+    )
     args = parser.parse_args()
     if args.stale_constants:
         SimBackend.refresh_constants = lambda self, worlds=None: None
     for scenario in args.scenarios:
         for space in args.spaces or SCENARIOS[scenario]:
             for seed in args.seeds:
-                row = {"scenario": scenario, "action_space": space, "n_envs": args.n, "seed": seed,
-                       "stale_constants": args.stale_constants}
+                row = {
+                    "scenario": scenario,
+                    "action_space": space,
+                    "n_envs": args.n,
+                    "seed": seed,
+                    "stale_constants": args.stale_constants,
+                }
                 print(json.dumps(row | run(scenario, space, args.n, seed)), flush=True)
 
 

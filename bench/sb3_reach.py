@@ -17,6 +17,7 @@ policy step of a world is one single-world env step.
     python bench/sb3_reach.py --frames 600000            # 600k frames each, seed 0
     python bench/sb3_reach.py --frames 300000 --trainers sb3 --out -
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
 from learning import commit  # bench/learning.py's: HEAD, '+' when pipeline/ or conf/ has uncommitted changes
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,19 +64,53 @@ def run_sb3(space: str, seed: int, frames: int, eval_every: int, n_envs: int) ->
     cfg = env_config("reach", space, seed=seed)
     p = cfg.task.ppo
     per_env = p.n_envs * p.steps_per_env // n_envs  # the pipeline's frames per batch
-    envs = VecNormalize(make_vec_env(lambda: gym.make("ActionSpaceStudy/PandaReach-v0", action_space=space, seed=seed),
-                                     n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=False, gamma=p.gamma)
-    settings = {"n_envs": n_envs, "n_steps": per_env, "batch_size": p.n_envs * p.steps_per_env // p.minibatches,
-                "n_epochs": p.epochs, "learning_rate": f"linear {p.lr} -> 0" if p.anneal_lr else p.lr, "gamma": p.gamma,
-                "gae_lambda": p.gae_lambda, "clip_range": p.clip_epsilon, "ent_coef": p.entropy_coef, "vf_coef": p.critic_coef,
-                "max_grad_norm": p.max_grad_norm, "net_arch": list(cfg.task.network), "log_std_init": p.init_log_std,
-                "VecNormalize": "observations", "torch_threads": torch.get_num_threads()}
-    model = PPO("MlpPolicy", envs, n_steps=per_env, batch_size=settings["batch_size"], n_epochs=p.epochs,
-                learning_rate=(lambda progress: p.lr * progress) if p.anneal_lr else p.lr, gamma=p.gamma,
-                gae_lambda=p.gae_lambda, clip_range=p.clip_epsilon, ent_coef=p.entropy_coef, vf_coef=p.critic_coef,
-                max_grad_norm=p.max_grad_norm, seed=seed, device="cpu", verbose=0,
-                policy_kwargs=dict(net_arch=dict(pi=list(cfg.task.network), vf=list(cfg.task.network)),
-                                   activation_fn=torch.nn.Tanh, log_std_init=p.init_log_std))
+    envs = VecNormalize(
+        make_vec_env(
+            lambda: gym.make("ActionSpaceStudy/PandaReach-v0", action_space=space, seed=seed), n_envs=n_envs, seed=seed
+        ),
+        norm_obs=True,
+        norm_reward=False,
+        gamma=p.gamma,
+    )
+    settings = {
+        "n_envs": n_envs,
+        "n_steps": per_env,
+        "batch_size": p.n_envs * p.steps_per_env // p.minibatches,
+        "n_epochs": p.epochs,
+        "learning_rate": f"linear {p.lr} -> 0" if p.anneal_lr else p.lr,
+        "gamma": p.gamma,
+        "gae_lambda": p.gae_lambda,
+        "clip_range": p.clip_epsilon,
+        "ent_coef": p.entropy_coef,
+        "vf_coef": p.critic_coef,
+        "max_grad_norm": p.max_grad_norm,
+        "net_arch": list(cfg.task.network),
+        "log_std_init": p.init_log_std,
+        "VecNormalize": "observations",
+        "torch_threads": torch.get_num_threads(),
+    }
+    model = PPO(
+        "MlpPolicy",
+        envs,
+        n_steps=per_env,
+        batch_size=settings["batch_size"],
+        n_epochs=p.epochs,
+        learning_rate=(lambda progress: p.lr * progress) if p.anneal_lr else p.lr,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip_epsilon,
+        ent_coef=p.entropy_coef,
+        vf_coef=p.critic_coef,
+        max_grad_norm=p.max_grad_norm,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs=dict(
+            net_arch=dict(pi=list(cfg.task.network), vf=list(cfg.task.network)),
+            activation_fn=torch.nn.Tanh,
+            log_std_init=p.init_log_std,
+        ),
+    )
 
     def policy(obs: np.ndarray) -> np.ndarray:
         return model.predict(envs.normalize_obs(obs.astype(np.float32)), deterministic=True)[0].astype(np.float64)
@@ -92,9 +126,15 @@ def run_sb3(space: str, seed: int, frames: int, eval_every: int, n_envs: int) ->
 
     model.learn(total_timesteps=frames, callback=Grid())
     seconds = time.perf_counter() - start
-    row = {"trainer": "sb3-ppo", "frames": int(model.num_timesteps), "seconds": round(seconds, 1),
-           "frames_per_s": round(model.num_timesteps / seconds), "sr_grid": grid_success(cfg, policy), "curve": curve,
-           "settings": settings}
+    row = {
+        "trainer": "sb3-ppo",
+        "frames": int(model.num_timesteps),
+        "seconds": round(seconds, 1),
+        "frames_per_s": round(model.num_timesteps / seconds),
+        "sr_grid": grid_success(cfg, policy),
+        "curve": curve,
+        "settings": settings,
+    }
     envs.close()
     return row
 
@@ -102,14 +142,24 @@ def run_sb3(space: str, seed: int, frames: int, eval_every: int, n_envs: int) ->
 def run_torchrl(space: str, seed: int, frames: int, threads: int, root: Path) -> dict:
     import pandas as pd
 
-    from pipeline.runner import run_stages
     from pipeline.compose import compose_config
     from pipeline.config import validate
     from pipeline.evaluation import load_policy
+    from pipeline.runner import run_stages
 
-    cfg = compose_config([f"task=reach", f"action_space={space}", f"seed={seed}", "stages=[train]", "tracking=none",
-                          "train.progress=none", f"paths.root={root}", f"train.frames={frames}",
-                          f"train.torch_threads={threads}"])
+    cfg = compose_config(
+        [
+            "task=reach",
+            f"action_space={space}",
+            f"seed={seed}",
+            "stages=[train]",
+            "tracking=none",
+            "train.progress=none",
+            f"paths.root={root}",
+            f"train.frames={frames}",
+            f"train.torch_threads={threads}",
+        ]
+    )
     start = time.perf_counter()
     run_dir = run_stages(cfg)
     wall = time.perf_counter() - start
@@ -118,11 +168,23 @@ def run_torchrl(space: str, seed: int, frames: int, threads: int, root: Path) ->
     typed = validate(cfg)
     last = pd.read_csv(run_dir / "train.csv").iloc[-1]
     p = typed.task.ppo
-    return {"trainer": "torchrl-ppo (this pipeline)", "frames": int(last["frames"]), "seconds": round(float(last["seconds"]), 1),
-            "wall_s_with_setup": round(wall, 1), "frames_per_s": round(float(last["frames"] / last["seconds"])),
-            "sr_grid": grid_success(typed, load_policy(typed, run_dir)), "curve": curve,
-            "settings": {"n_envs": p.n_envs, "steps_per_env": p.steps_per_env, "epochs": p.epochs, "minibatches": p.minibatches,
-                         "eval_every_iterations": typed.train.eval_every, "torch_threads": threads}}
+    return {
+        "trainer": "torchrl-ppo (this pipeline)",
+        "frames": int(last["frames"]),
+        "seconds": round(float(last["seconds"]), 1),
+        "wall_s_with_setup": round(wall, 1),
+        "frames_per_s": round(float(last["frames"] / last["seconds"])),
+        "sr_grid": grid_success(typed, load_policy(typed, run_dir)),
+        "curve": curve,
+        "settings": {
+            "n_envs": p.n_envs,
+            "steps_per_env": p.steps_per_env,
+            "epochs": p.epochs,
+            "minibatches": p.minibatches,
+            "eval_every_iterations": typed.train.eval_every,
+            "torch_threads": threads,
+        },
+    }
 
 
 def main() -> None:
@@ -134,7 +196,12 @@ def main() -> None:
     parser.add_argument("--n-envs", type=int, default=16, help="SB3's DummyVecEnv of single Gymnasium envs")
     parser.add_argument("--trainers", nargs="+", choices=("sb3", "torchrl"), default=("sb3", "torchrl"))
     parser.add_argument("--out", default=str(OUT), help="the JSON lines file to append to ('-': print only)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of both (train.torch_threads); more than the free cores stalls both")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads of both (train.torch_threads); more than the free cores stalls both",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:

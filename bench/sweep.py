@@ -11,6 +11,7 @@ and an extrapolation line for the paper's sweep (13 x 2 x 5 runs) from the measu
     python bench/sweep.py --root outputs/sample   # keeps the runs (the README's table comes from them)
     python bench/sweep.py --quick                 # smoke only
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,11 +22,21 @@ import tempfile
 import time
 from pathlib import Path
 
-SPACES = "jt,jp,oi_delta_jp,mi_delta_jp,jv,oi_delta_jv,mi_delta_jv,cp,oi_delta_cp,mi_delta_cp,cv,oi_delta_cv,mi_delta_cv"
+SPACES = (
+    "jt,jp,oi_delta_jp,mi_delta_jp,jv,oi_delta_jv,mi_delta_jv,cp,oi_delta_cp,mi_delta_cp,cv,oi_delta_cv,mi_delta_cv"
+)
 
 
 def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dict:
-    command = [sys.executable, "-m", "pipeline", "-m", *overrides, f"hydra.launcher.n_jobs={jobs}", "train.progress=none"]
+    command = [
+        sys.executable,
+        "-m",
+        "pipeline",
+        "-m",
+        *overrides,
+        f"hydra.launcher.n_jobs={jobs}",
+        "train.progress=none",
+    ]
     start = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - start
@@ -35,7 +46,9 @@ def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dic
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="the smoke sweep only")
-    parser.add_argument("--root", default=None, help="keep the runs under this paths.root (default: a temporary folder)")
+    parser.add_argument(
+        "--root", default=None, help="keep the runs under this paths.root (default: a temporary folder)"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="parallel jobs (hydra.launcher.n_jobs)")
     parser.add_argument("--push-frames", type=int, default=200_000, help="training budget of the push sample run")
     args = parser.parse_args()
@@ -46,20 +59,56 @@ def main() -> None:
         print(json.dumps(smoke), flush=True)
         if args.quick:
             return
-        reach = timed_multirun([f"action_space={SPACES}", "task=reach", "seed=0", f"paths.root={root}", tracking], 13, "reach_13x1", args.jobs)
+        reach = timed_multirun(
+            [f"action_space={SPACES}", "task=reach", "seed=0", f"paths.root={root}", tracking],
+            13,
+            "reach_13x1",
+            args.jobs,
+        )
         print(json.dumps(reach), flush=True)
         from pipeline.compose import load_config
 
         default_frames = load_config(["task=push"]).train.frames  # budgets are per task (conf/task/*.yaml)
-        push = timed_multirun(["action_space=jv", "task=push", "seed=0", f"paths.root={root}", tracking,
-                               f"train.frames={args.push_frames}"], 1, f"push_jv_1 at {args.push_frames} frames", args.jobs)
+        push = timed_multirun(
+            [
+                "action_space=jv",
+                "task=push",
+                "seed=0",
+                f"paths.root={root}",
+                tracking,
+                f"train.frames={args.push_frames}",
+            ],
+            1,
+            f"push_jv_1 at {args.push_frames} frames",
+            args.jobs,
+        )
         print(json.dumps(push), flush=True)
         push_per_run = push["per_run_s"] * default_frames / args.push_frames
-        print(json.dumps({"sweep": f"push run at the default {default_frames} frames (scaled per frame)", "runs": 1,
-                          "wall_s": round(push_per_run), "per_run_s": round(push_per_run), "jobs": args.jobs}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "sweep": f"push run at the default {default_frames} frames (scaled per frame)",
+                    "runs": 1,
+                    "wall_s": round(push_per_run),
+                    "per_run_s": round(push_per_run),
+                    "jobs": args.jobs,
+                }
+            ),
+            flush=True,
+        )
         total = 65 * reach["per_run_s"] + 65 * push_per_run
-        print(json.dumps({"sweep": "paper (extrapolated: 65 reach runs x reach per-run time + 65 push runs x push per-run time, one job at a time)",
-                          "runs": 130, "wall_s": round(total), "per_run_s": None, "jobs": args.jobs}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "sweep": "paper (extrapolated: 65 reach runs x reach per-run time + 65 push runs x push per-run time, one job at a time)",
+                    "runs": 130,
+                    "wall_s": round(total),
+                    "per_run_s": None,
+                    "jobs": args.jobs,
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

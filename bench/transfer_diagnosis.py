@@ -19,6 +19,7 @@ For one run folder (a trained policy; eval_sim.parquet for the simulation's side
 
     python bench/transfer_diagnosis.py /tmp/gap_runs/runs/reach/jv/seed0
 """
+
 from __future__ import annotations
 
 import argparse
@@ -60,7 +61,9 @@ def episode_end(table: pd.DataFrame, epsilon: float, policy_hz: float) -> dict:
         "sr": float(last["success"].astype(bool).mean()),
         "failed": int(len(failed)),
         "failed_final_distance_cm_median": float(failed["distance"].median() * 100) if len(failed) else None,
-        "failed_within_1cm_beyond": int(((failed["distance"] > epsilon) & (failed["distance"] <= epsilon + 0.01)).sum()),
+        "failed_within_1cm_beyond": int(
+            ((failed["distance"] > epsilon) & (failed["distance"] <= epsilon + 0.01)).sum()
+        ),
         "failed_closest_cm_median": float(closest[failed.index].median() * 100) if len(failed) else None,
         "failed_reached_once": int((closest[failed.index] <= epsilon).sum()),
         "final_speed_cm_s_median": float(final_speed.median() * 100),
@@ -82,18 +85,26 @@ def commands(table: pd.DataFrame, base: str, policy_hz: float) -> dict:
         both = same[1:] & same[:-1]
         acceleration, tail = (np.diff(target, n=2, axis=0) * policy_hz**2)[both], last_30[1:][both]
     beyond = np.abs(acceleration) > JOINT.ddq_max
-    out = {"steps_beyond_ddq_max": float(beyond.any(axis=1).mean()),
-           "steps_beyond_ddq_max_last_30": float(beyond[tail].any(axis=1).mean()),
-           "steps_beyond_ddq_max_per_joint": beyond.mean(axis=0).round(4).tolist()}
+    out = {
+        "steps_beyond_ddq_max": float(beyond.any(axis=1).mean()),
+        "steps_beyond_ddq_max_last_30": float(beyond[tail].any(axis=1).mean()),
+        "steps_beyond_ddq_max_per_joint": beyond.mean(axis=0).round(4).tolist(),
+    }
     if base == "jp":
         lag = np.abs(target - table[[f"next_feedback_{j}" for j in range(N_JOINTS)]].to_numpy())
-        per_episode = table.assign(lag=lag.max(axis=1), lag_2=lag[:, JOINT_2]).groupby("episode").agg(
-            lag=("lag", "max"), lag_2=("lag_2", "max"), ok=("success", "last"))
+        per_episode = (
+            table.assign(lag=lag.max(axis=1), lag_2=lag[:, JOINT_2])
+            .groupby("episode")
+            .agg(lag=("lag", "max"), lag_2=("lag_2", "max"), ok=("success", "last"))
+        )
         ok = per_episode["ok"].astype(bool)
         median = lambda s: float(s.median()) if len(s) else None  # noqa: E731
-        out |= {"max_lag_rad_median": median(per_episode["lag"]), "max_lag_joint2_rad_median": median(per_episode["lag_2"]),
-                "max_lag_joint2_rad_median_failed": median(per_episode.loc[~ok, "lag_2"]),
-                "max_lag_joint2_rad_median_succeeded": median(per_episode.loc[ok, "lag_2"])}
+        out |= {
+            "max_lag_rad_median": median(per_episode["lag"]),
+            "max_lag_joint2_rad_median": median(per_episode["lag_2"]),
+            "max_lag_joint2_rad_median_failed": median(per_episode.loc[~ok, "lag_2"]),
+            "max_lag_joint2_rad_median_succeeded": median(per_episode.loc[ok, "lag_2"]),
+        }
     return out
 
 
@@ -103,13 +114,25 @@ def acceleration_on_both_clocks(cfg, policy, params: TwinParams) -> list[dict]:
     rows = []
     for name in ("none", "friction", "delay", "sensor_noise", "rate_limit"):
         twin = params if name == "none" else without(params, by_name[name])
-        fine, coarse = (evaluate_twins(cfg, policy, [dataclasses.replace(twin, constraint_hz=clock)])
-                        for clock in (twin.physics_hz, twin.constraint_hz))
+        fine, coarse = (
+            evaluate_twins(cfg, policy, [dataclasses.replace(twin, constraint_hz=clock)])
+            for clock in (twin.physics_hz, twin.constraint_hz)
+        )
         assert np.array_equal(fine["q_0"].to_numpy(), coarse["q_0"].to_numpy())  # one rollout, judged twice
         a, b = (t["viol_joint_acceleration"].astype(bool).to_numpy() for t in (fine, coarse))
-        rows.append({"without": name, "steps": len(a), "flags_1khz": int(a.sum()), "flags_120hz": int(b.sum()),
-                     "flags_both": int((a & b).sum()), "flags_1khz_only": int((a & ~b).sum()),
-                     "flags_120hz_only": int((~a & b).sum()), "ecv_1khz": metrics.ecv(fine), "ecv_120hz": metrics.ecv(coarse)})
+        rows.append(
+            {
+                "without": name,
+                "steps": len(a),
+                "flags_1khz": int(a.sum()),
+                "flags_120hz": int(b.sum()),
+                "flags_both": int((a & b).sum()),
+                "flags_1khz_only": int((a & ~b).sum()),
+                "flags_120hz_only": int((~a & b).sum()),
+                "ecv_1khz": metrics.ecv(fine),
+                "ecv_120hz": metrics.ecv(coarse),
+            }
+        )
     return rows
 
 
@@ -140,9 +163,12 @@ def acceleration_per_joint(cfg, policy, params: TwinParams) -> dict:
     ratio = np.abs(np.diff(np.concatenate(measured, axis=1), axis=1)) / period / JOINT.ddq_max
     ratio_commanded = np.abs(np.diff(np.concatenate(commanded, axis=1), axis=1)) / period / JOINT.ddq_max
     flagged = ratio > 1
-    return {"windows_flagged": float(flagged.any(axis=2).mean()), "windows_flagged_per_joint": flagged.mean(axis=(0, 1)).round(4).tolist(),
-            "max_over_limit_per_joint": ratio.max(axis=(0, 1)).round(3).tolist(),
-            "flagged_with_command_at_limit": float((flagged & (ratio_commanded >= 0.9)).sum() / max(flagged.sum(), 1))}
+    return {
+        "windows_flagged": float(flagged.any(axis=2).mean()),
+        "windows_flagged_per_joint": flagged.mean(axis=(0, 1)).round(4).tolist(),
+        "max_over_limit_per_joint": ratio.max(axis=(0, 1)).round(3).tolist(),
+        "flagged_with_command_at_limit": float((flagged & (ratio_commanded >= 0.9)).sum() / max(flagged.sum(), 1)),
+    }
 
 
 def main() -> None:

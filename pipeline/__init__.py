@@ -1,4 +1,5 @@
 """The action-space study pipeline (see README.md)."""
+
 import os
 
 # MuJoCo picks its OpenGL backend once, when `mujoco` is first imported (glfw by default, which needs

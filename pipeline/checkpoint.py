@@ -3,6 +3,7 @@
 numpy arrays (the worlds' state) are stored as tensors and converted back on load; files are
 written to a temporary name and renamed, so a run killed while saving keeps its last checkpoint.
 """
+
 from __future__ import annotations
 
 import os
@@ -49,15 +50,21 @@ def load(path: Path) -> dict:
     """The checkpoint at `path`; UserError if it is missing, cut short or not one of this pipeline's."""
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"no checkpoint at {path}: run the train stage first (python -m pipeline stages=[train] with the same overrides)")
+        raise UserError(
+            f"no checkpoint at {path}: run the train stage first (python -m pipeline stages=[train] with the same overrides)"
+        )
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises RuntimeError, UnpicklingError, EOFError, ... by what is wrong
         reason = one_line(str(error)).split(". ")[0][:160]
-        raise UserError(f"checkpoint {path} cannot be read ({reason}): it was cut short or is not a checkpoint; "
-                        f"delete it and rerun the train stage") from error
+        raise UserError(
+            f"checkpoint {path} cannot be read ({reason}): it was cut short or is not a checkpoint; "
+            f"delete it and rerun the train stage"
+        ) from error
     missing = [key for key in KEYS if not isinstance(state, dict) or key not in state]
     if missing:
-        raise UserError(f"checkpoint {path} is not one of this pipeline's (it lacks {', '.join(missing)}); "
-                        f"delete it and rerun the train stage")
+        raise UserError(
+            f"checkpoint {path} is not one of this pipeline's (it lacks {', '.join(missing)}); "
+            f"delete it and rerun the train stage"
+        )
     return to_numpy(state)

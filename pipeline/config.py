@@ -248,18 +248,39 @@ class FrankaConfig:
 
     def check(self) -> None:
         f = self  # real.franka
-        _require(bool(f.host), f"real.franka.host={f.host!r} must name the robot's FCI address (its control box's IP), e.g. real.franka.host=172.16.0.2")
-        _require(f.realtime in FRANKA_REALTIME, f"real.franka.realtime={f.realtime!r} is unknown; valid: {', '.join(FRANKA_REALTIME)}")
-        _require(0 < f.start_speed <= 1, f"real.franka.start_speed={f.start_speed} must be in (0, 1] (a fraction of Franka's limits)")
+        _require(
+            bool(f.host),
+            f"real.franka.host={f.host!r} must name the robot's FCI address (its control box's IP), e.g. real.franka.host=172.16.0.2",
+        )
+        _require(
+            f.realtime in FRANKA_REALTIME,
+            f"real.franka.realtime={f.realtime!r} is unknown; valid: {', '.join(FRANKA_REALTIME)}",
+        )
+        _require(
+            0 < f.start_speed <= 1,
+            f"real.franka.start_speed={f.start_speed} must be in (0, 1] (a fraction of Franka's limits)",
+        )
         _require(0 <= f.joint_margin < 0.5, f"real.franka.joint_margin={f.joint_margin} must be in [0, 0.5) rad")
-        _require(len(f.workspace_min) == 3 and len(f.workspace_max) == 3 and all(lo < hi for lo, hi in zip(f.workspace_min, f.workspace_max)),
-                 f"real.franka.workspace_min={list(f.workspace_min)} and workspace_max={list(f.workspace_max)} must be 3 values each with min < max")
-        _require(f.collision_torque > 0 and f.collision_force > 0,
-                 f"real.franka.collision_torque={f.collision_torque} and collision_force={f.collision_force} must be > 0")
+        _require(
+            len(f.workspace_min) == 3
+            and len(f.workspace_max) == 3
+            and all(lo < hi for lo, hi in zip(f.workspace_min, f.workspace_max)),
+            f"real.franka.workspace_min={list(f.workspace_min)} and workspace_max={list(f.workspace_max)} must be 3 values each with min < max",
+        )
+        _require(
+            f.collision_torque > 0 and f.collision_force > 0,
+            f"real.franka.collision_torque={f.collision_torque} and collision_force={f.collision_force} must be > 0",
+        )
         _require(f.connection_timeout_s > 0, f"real.franka.connection_timeout_s={f.connection_timeout_s} must be > 0")
         keys = {"enabled", "low_pass", "rate_limit", "cutoff_hz", "margin"}
-        _require(set(f.safety) <= keys, f"real.franka.safety has unknown keys {sorted(set(f.safety) - keys)}; valid: {', '.join(sorted(keys))}")
-        _require(f.constraint_hz is None or f.constraint_hz > 0, f"real.franka.constraint_hz={f.constraint_hz} must be null or > 0")
+        _require(
+            set(f.safety) <= keys,
+            f"real.franka.safety has unknown keys {sorted(set(f.safety) - keys)}; valid: {', '.join(sorted(keys))}",
+        )
+        _require(
+            f.constraint_hz is None or f.constraint_hz > 0,
+            f"real.franka.constraint_hz={f.constraint_hz} must be null or > 0",
+        )
 
 
 @dataclass

@@ -8,10 +8,11 @@ and by the replay. Protocols:
   (the paper's reset rule). A box that left the table (`object_lost`) ends its episode at that step
   and counts as having left the area.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -38,7 +39,11 @@ class EpisodeAborted(Exception):
 
     def prepend(self, tables: list[pd.DataFrame]) -> None:
         """Put the tables recorded before this one's in front of its rows."""
-        self.rows = pd.concat([*tables, *([] if self.rows is None else [self.rows])], ignore_index=True) if tables else self.rows
+        self.rows = (
+            pd.concat([*tables, *([] if self.rows is None else [self.rows])], ignore_index=True)
+            if tables
+            else self.rows
+        )
 
 
 def deterministic_policy(actor_head: torch.nn.Module) -> Policy:
@@ -54,7 +59,10 @@ def deterministic_policy(actor_head: torch.nn.Module) -> Policy:
 
 def reach_grid(goal_low, goal_high, points_per_axis) -> np.ndarray:
     """Goals on a regular grid spanning the goal box: (prod(points), 3)."""
-    axes = [np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2]) for lo, hi, n in zip(goal_low, goal_high, points_per_axis)]
+    axes = [
+        np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2])
+        for lo, hi, n in zip(goal_low, goal_high, points_per_axis)
+    ]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
@@ -92,8 +100,9 @@ def _start_columns(start: EpisodeStart, active: np.ndarray) -> dict[str, np.ndar
     return columns
 
 
-def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_ids: np.ndarray,
-                 active: np.ndarray | None = None) -> pd.DataFrame:
+def run_episodes(
+    env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_ids: np.ndarray, active: np.ndarray | None = None
+) -> pd.DataFrame:
     """One episode in each active world from `start` (rows for the active worlds); the table of
     every policy step. An episode whose object left the table ends at that step (its world steps on,
     unrecorded). Requires an env built with track_constraints=True."""
@@ -121,11 +130,12 @@ def run_episodes(env: PandaVecEnv, policy: Policy, start: EpisodeStart, episode_
 
 def load_policy(cfg, run_dir) -> Policy:
     """The deterministic policy of a run's checkpoint."""
+    from torchrl.data import Bounded
+
     from pipeline import checkpoint
+    from pipeline.envs.factory import make_action_space, make_task
     from pipeline.rl.networks import make_agent
     from pipeline.rl.ppo import network_sizes
-    from torchrl.data import Bounded
-    from pipeline.envs.factory import make_action_space, make_task
 
     torch.set_num_threads(1)  # batches of a few dozen observations: one thread is fastest, and never stalls
     from pipeline.errors import UserError
@@ -133,14 +143,17 @@ def load_policy(cfg, run_dir) -> Policy:
     path = Path(run_dir) / "checkpoint.pt"
     state = checkpoint.load(path)  # UserError when missing or unreadable
     dim = make_action_space(cfg).dim
-    actor, _, _ = make_agent(make_task(cfg).obs_dim, dim, network_sizes(cfg), cfg.task.ppo.init_log_std,
-                             Bounded(-1.0, 1.0, (dim,)))
+    actor, _, _ = make_agent(
+        make_task(cfg).obs_dim, dim, network_sizes(cfg), cfg.task.ppo.init_log_std, Bounded(-1.0, 1.0, (dim,))
+    )
     try:
         actor.load_state_dict(state["actor"])
     except RuntimeError as error:  # other layer sizes: another task, action space or task.network
-        raise UserError(f"checkpoint {path} holds a policy of another setup than task={cfg.task.name} "
-                        f"action_space={cfg.action_space.name} task.network={list(cfg.task.network)} "
-                        f"(its layers do not fit); evaluate it with the overrides it was trained with") from error
+        raise UserError(
+            f"checkpoint {path} holds a policy of another setup than task={cfg.task.name} "
+            f"action_space={cfg.action_space.name} task.network={list(cfg.task.network)} "
+            f"(its layers do not fit); evaluate it with the overrides it was trained with"
+        ) from error
     return deterministic_policy(actor.module[0].module)
 
 
@@ -169,7 +182,9 @@ def evaluate_reach(env: PandaVecEnv, policy: Policy, goals: np.ndarray, episodes
     return pd.concat(tables, ignore_index=True)
 
 
-def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int, area_margin: float, moved_threshold: float = 0.01) -> pd.DataFrame:
+def evaluate_push(
+    env: PandaVecEnv, policy: Policy, episodes: int, area_margin: float, moved_threshold: float = 0.01
+) -> pd.DataFrame:
     """Chained push episodes in each world: the object starts where the last episode left it, and is
     reset only when it left the goal area (by more than area_margin) or did not move in the episode."""
     task = env.task
@@ -190,10 +205,15 @@ def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int, area_margin: 
         final = table.loc[table.groupby("episode")["step"].idxmax()].sort_values("episode")
         end = final[["obj_x", "obj_y", "obj_z"]].to_numpy()
         moved = np.linalg.norm(end[:, :2] - objects[:count, :2], axis=1) >= moved_threshold
-        inside = np.all((end[:, :2] >= task.goal_low[:2] - area_margin) & (end[:, :2] <= task.goal_high[:2] + area_margin), axis=1)
+        inside = np.all(
+            (end[:, :2] >= task.goal_low[:2] - area_margin) & (end[:, :2] <= task.goal_high[:2] + area_margin), axis=1
+        )
         keep = moved & inside & ~final["object_lost"].to_numpy(bool)
-        objects[:count] = np.where(keep[:, None], np.concatenate([end[:, :2], np.full((count, 1), task.object_half_size)], axis=1),
-                                   task.sample_object(env.rng, count))
+        objects[:count] = np.where(
+            keep[:, None],
+            np.concatenate([end[:, :2], np.full((count, 1), task.object_half_size)], axis=1),
+            task.sample_object(env.rng, count),
+        )
         next_id += count
     return pd.concat(tables, ignore_index=True)
 

@@ -20,6 +20,7 @@ Conventions shared by the table functions:
 * NaN in a numeric column (positions, targets, rewards) propagates into the result rather than being
   skipped, so a diverged rollout cannot hide behind a plausible mean.
 """
+
 from __future__ import annotations
 
 import re
@@ -180,7 +181,9 @@ def window_means(q, dq, tau, counts):
     q, dq, tau = (np.asarray(x, dtype=np.float64) for x in (q, dq, tau))
     counts = np.asarray(counts, dtype=np.int64)
     if counts.ndim != 1 or counts.size == 0 or np.any(counts < 1) or counts.sum() != q.shape[1]:
-        raise ValueError(f"counts must be positive tick counts summing to the {q.shape[1]} ticks, got {counts.tolist()}")
+        raise ValueError(
+            f"counts must be positive tick counts summing to the {q.shape[1]} ticks, got {counts.tolist()}"
+        )
     ends = np.cumsum(counts)
     starts = ends - counts
     mean = lambda x: np.add.reduceat(x, starts, axis=1) / counts[None, :, None]  # noqa: E731
@@ -382,4 +385,4 @@ def er_final(train_df: pd.DataFrame, last: int = 1) -> float:
     _require(train_df, ["er_mean"], "train_df")
     if len(train_df) == 0:
         return float("nan")
-    return float(train_df["er_mean"].iloc[-int(last):].to_numpy(dtype=np.float64).mean())
+    return float(train_df["er_mean"].iloc[-int(last) :].to_numpy(dtype=np.float64).mean())

@@ -2,6 +2,7 @@
 anything: an output folder it can write, a tracking store it can reach, a run folder of its own
 setup, and the files each of its stages reads (made by an earlier stage, readable, of this setup).
 Every check raises UserError naming the bad value or file and what to do."""
+
 from __future__ import annotations
 
 import functools
@@ -44,8 +45,10 @@ def writable_folder(path: Path, what: str) -> None:
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".write-test-", dir=existing))
     except OSError as error:
-        raise UserError(f"{what} cannot be {'written' if existing == Path(os.path.abspath(path)) else 'created'}: "
-                        f"writing in {existing} fails ({error.strerror}); choose a folder you can write, e.g. paths.root=outputs") from error
+        raise UserError(
+            f"{what} cannot be {'written' if existing == Path(os.path.abspath(path)) else 'created'}: "
+            f"writing in {existing} fails ({error.strerror}); choose a folder you can write, e.g. paths.root=outputs"
+        ) from error
 
 
 @functools.lru_cache(maxsize=8)
@@ -61,8 +64,10 @@ def check_tracking(enabled: bool, uri: str, timeout: float = CONNECT_TIMEOUT) ->
         registry.get_store_builder(uri)
     except MlflowException as error:
         schemes = ", ".join(f"{s}://" for s in registry._registry if s and s not in ("file",))
-        raise UserError(f"tracking.uri={uri!r} is not a store MLflow knows (its scheme {urlparse(uri).scheme!r} is unknown); "
-                        f"valid: a folder, file:FOLDER, {schemes}; e.g. tracking.uri=sqlite:///mlflow.db, or tracking=none") from error
+        raise UserError(
+            f"tracking.uri={uri!r} is not a store MLflow knows (its scheme {urlparse(uri).scheme!r} is unknown); "
+            f"valid: a folder, file:FOLDER, {schemes}; e.g. tracking.uri=sqlite:///mlflow.db, or tracking=none"
+        ) from error
     scheme = get_uri_scheme(uri)
     if scheme in ("", "file"):
         from mlflow.utils.file_utils import local_file_uri_to_path
@@ -82,10 +87,14 @@ def _check_sqlite(uri: str) -> None:
         return
     path = Path(database)
     if path.exists() and not path.is_file():
-        raise UserError(f"tracking.uri={uri}: {path} is a folder, not an SQLite file; name a file, e.g. sqlite:///mlflow.db")
+        raise UserError(
+            f"tracking.uri={uri}: {path} is a folder, not an SQLite file; name a file, e.g. sqlite:///mlflow.db"
+        )
     if not path.absolute().parent.is_dir():
-        raise UserError(f"tracking.uri={uri}: the folder {path.absolute().parent} does not exist (SQLite does not create "
-                        f"folders); create it or use e.g. tracking.uri=sqlite:///mlflow.db")
+        raise UserError(
+            f"tracking.uri={uri}: the folder {path.absolute().parent} does not exist (SQLite does not create "
+            f"folders); create it or use e.g. tracking.uri=sqlite:///mlflow.db"
+        )
     if not path.exists():
         writable_folder(path.absolute().parent, f"tracking.uri={uri}")
 
@@ -99,8 +108,10 @@ def _check_server(uri: str, scheme: str, timeout: float) -> None:
         socket.create_connection((host, port), timeout=timeout).close()
     except OSError as error:
         reason = "no answer" if isinstance(error, socket.timeout) else (error.strerror or str(error))
-        raise UserError(f"tracking.uri={uri}: no MLflow server at {host}:{port} ({reason} within {timeout:g} s); start one "
-                        f"(mlflow server --host {host} --port {port}) or use tracking.uri=sqlite:///mlflow.db or tracking=none") from error
+        raise UserError(
+            f"tracking.uri={uri}: no MLflow server at {host}:{port} ({reason} within {timeout:g} s); start one "
+            f"(mlflow server --host {host} --port {port}) or use tracking.uri=sqlite:///mlflow.db or tracking=none"
+        ) from error
 
 
 def check_run_folder(cfg: Config, run_dir: Path) -> None:
@@ -114,12 +125,16 @@ def check_run_folder(cfg: Config, run_dir: Path) -> None:
         old = OmegaConf.load(saved)
         theirs = {key: OmegaConf.select(old, path) for key, path in _IDENTITY.items()}
     except Exception as error:
-        raise UserError(f"{saved} is not a run's config ({one_line(str(error))[:120]}); delete {run_dir} "
-                        f"or choose another paths.root") from error
+        raise UserError(
+            f"{saved} is not a run's config ({one_line(str(error))[:120]}); delete {run_dir} "
+            f"or choose another paths.root"
+        ) from error
     ours = {key: OmegaConf.select(OmegaConf.structured(cfg), path) for key, path in _IDENTITY.items()}
     if theirs != ours:
-        raise UserError(f"{run_dir} holds the run {_describe(theirs)} (its config.yaml), not {_describe(ours)}; "
-                        f"choose another paths.root or paths.run_dir, or delete the folder")
+        raise UserError(
+            f"{run_dir} holds the run {_describe(theirs)} (its config.yaml), not {_describe(ours)}; "
+            f"choose another paths.root or paths.run_dir, or delete the folder"
+        )
 
 
 _IDENTITY = {"task": "task.name", "action_space": "action_space.name", "seed": "seed"}
@@ -139,14 +154,20 @@ def check_stage_inputs(cfg: Config, names: list[str], run_dir: Path) -> None:
             if have(filename):
                 continue
             maker = stages.maker(filename)
-            if maker in names[position + 1:]:
-                raise UserError(f"stages={names}: {name} reads {filename}, which {maker} makes after it; "
-                                f"list stages in the order {', '.join(stages.ORDER)}")
-            raise UserError(f"stage {name} needs {run_dir / filename}, which stage {maker} makes: run {maker} first "
-                            f"(stages=[{maker},{name}] with the same overrides)")
+            if maker in names[position + 1 :]:
+                raise UserError(
+                    f"stages={names}: {name} reads {filename}, which {maker} makes after it; "
+                    f"list stages in the order {', '.join(stages.ORDER)}"
+                )
+            raise UserError(
+                f"stage {name} needs {run_dir / filename}, which stage {maker} makes: run {maker} first "
+                f"(stages=[{maker},{name}] with the same overrides)"
+            )
         if name == "metrics" and not any(have(f) for f in stages.METRICS_SOURCES):
-            raise UserError(f"stage metrics has nothing to compute from in {run_dir} (none of "
-                            f"{', '.join(stages.METRICS_SOURCES)}): run the stages before it first")
+            raise UserError(
+                f"stage metrics has nothing to compute from in {run_dir} (none of "
+                f"{', '.join(stages.METRICS_SOURCES)}): run the stages before it first"
+            )
         if name == "eval_real":
             _check_real_inputs(cfg, run_dir, own_trained=have("train.csv"))
         made |= set(stages.OUTPUTS[name])
@@ -159,8 +180,10 @@ def _check_real_inputs(cfg: Config, run_dir: Path, own_trained: bool) -> None:
         for seed in cfg.real.select_seeds:
             log = run_dir.parent / f"seed{seed}" / "train.csv"
             if not (seed == cfg.seed and own_trained) and not log.is_file():
-                raise UserError(f"real.select_top_k={k} picks the best of seeds {list(cfg.real.select_seeds)} and needs "
-                                f"every one trained; {log} is missing: train it first, or set real.select_top_k=null")
+                raise UserError(
+                    f"real.select_top_k={k} picks the best of seeds {list(cfg.real.select_seeds)} and needs "
+                    f"every one trained; {log} is missing: train it first, or set real.select_top_k=null"
+                )
     if cfg.real.backend == "log":
         from pipeline.envs.factory import make_action_space
         from pipeline.trajectories import read_trajectories
@@ -183,9 +206,11 @@ def _check_checkpoint(cfg: Config, names: list[str], run_dir: Path) -> None:
         from pipeline.rl.ppo import fingerprint
 
         if saved != fingerprint(cfg):
-            raise UserError(f"{run_dir} holds a checkpoint of another setup (task, action space, controller, sim, dr, seed "
-                            f"or the simulation's state layout differ from this config's), which train would resume; "
-                            f"delete the folder or choose another paths.root to start afresh")
+            raise UserError(
+                f"{run_dir} holds a checkpoint of another setup (task, action space, controller, sim, dr, seed "
+                f"or the simulation's state layout differ from this config's), which train would resume; "
+                f"delete the folder or choose another paths.root to start afresh"
+            )
     elif any(path.name in stages.inputs(name, cfg.real.backend) for name in names):
         from pipeline.evaluation import load_policy
 

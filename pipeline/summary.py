@@ -2,6 +2,7 @@
 paper's numbers for that (task, action space), then where the runs are and the MLflow command that
 shows them. `run_table`, `sweep_table` and `mlflow_hint` are pure; `for_run` and `for_sweep` read
 the run folders (config.yaml, metrics.json) and the sweep's outcomes."""
+
 from __future__ import annotations
 
 import json
@@ -17,8 +18,10 @@ from pipeline.report.collect import TASKS
 from pipeline.report.tables import COLUMNS, Column, load_paper_table
 
 #: The summary's metrics: the paper's table's columns, and NTE (which that table lacks) before OTE.
-_NTE = (Column("nte_sim", "NTE (sim)", "nte_sim", 1.0, "", 3, "min", TASKS),
-        Column("nte_real", "NTE (real)", "nte_real", 1.0, "", 3, "min", TASKS))
+_NTE = (
+    Column("nte_sim", "NTE (sim)", "nte_sim", 1.0, "", 3, "min", TASKS),
+    Column("nte_real", "NTE (real)", "nte_real", 1.0, "", 3, "min", TASKS),
+)
 METRICS = tuple(c for c in COLUMNS if c.key != "ote_rad") + _NTE + tuple(c for c in COLUMNS if c.key == "ote_rad")
 #: Where the paper's header leaves it implicit: its ACC is on the robot, its ECV in simulation.
 LABELS = {"acc_cm": "ACC (real)", "ecv": "ECV (sim)"}
@@ -51,7 +54,11 @@ def paper_value(paper: pd.DataFrame, task: str | None, space: str | None, key: s
 
 def ours(metrics: dict | None, column: Column) -> str:
     value = (metrics or {}).get(column.metric)
-    return MISSING if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value * column.scale:.{column.decimals}f}"
+    return (
+        MISSING
+        if value is None or (isinstance(value, float) and math.isnan(value))
+        else f"{value * column.scale:.{column.decimals}f}"
+    )
 
 
 def theirs(paper: pd.DataFrame, result: Result, column: Column, with_std: bool = True) -> str:
@@ -72,7 +79,9 @@ def grid(rows: list[list[str]], indent: str = "  ") -> list[str]:
 def run_table(result: Result, paper: pd.DataFrame) -> list[str]:
     """One run: a line per metric, ours and the paper's (mean ± std over its best 3 of 5 seeds)."""
     lines = [f"{result.name}: ours beside the paper's (mean ± std over its best 3 of 5 seeds)"]
-    lines += grid([["metric", "ours", "paper"]] + [[label(c), ours(result.metrics, c), theirs(paper, result, c)] for c in METRICS])
+    lines += grid(
+        [["metric", "ours", "paper"]] + [[label(c), ours(result.metrics, c), theirs(paper, result, c)] for c in METRICS]
+    )
     if result.error:
         lines.append(f"  FAILED: {result.error}")
     elif result.metrics is None:
@@ -83,12 +92,17 @@ def run_table(result: Result, paper: pd.DataFrame) -> list[str]:
 def sweep_table(results: list[Result], paper: pd.DataFrame) -> list[str]:
     """A multirun: a line per run, each metric as `ours (paper's mean)`, then why runs failed."""
     failed = [r for r in results if r.error]
-    lines = [f"{len(results)} run{'s' * (len(results) != 1)}, {len(failed)} failed; each cell is ours (the paper's mean)"]
+    lines = [
+        f"{len(results)} run{'s' * (len(results) != 1)}, {len(failed)} failed; each cell is ours (the paper's mean)"
+    ]
     header = ["run", "status"] + [label(c) for c in METRICS]
     rows = []
     for r in results:
-        cells = [ours(r.metrics, c) + (f" ({theirs(paper, r, c, with_std=False)})" if paper_value(paper, r.task, r.action_space, c.key) else "")
-                 for c in METRICS]
+        cells = [
+            ours(r.metrics, c)
+            + (f" ({theirs(paper, r, c, with_std=False)})" if paper_value(paper, r.task, r.action_space, c.key) else "")
+            for c in METRICS
+        ]
         rows.append([r.name, "FAILED" if r.error else "ok" if r.metrics else "no metrics"] + cells)
     lines += grid([header] + rows)
     if failed:
@@ -141,7 +155,10 @@ def for_run(run_dir: Path, tracking, stages: list[str]) -> str:
     lines = run_table(result, load_paper_table())
     if result.metrics is not None and "metrics" not in stages:
         lines.append(f"  (metrics.json is from an earlier run of the metrics stage; this one ran {', '.join(stages)})")
-    lines += [f"Run folder: {run_dir}", mlflow_hint(tracking.enabled, tracking.uri, tracking.experiment, mlflow_executable())]
+    lines += [
+        f"Run folder: {run_dir}",
+        mlflow_hint(tracking.enabled, tracking.uri, tracking.experiment, mlflow_executable()),
+    ]
     return "\n".join(["", *lines])
 
 
@@ -155,11 +172,15 @@ def for_sweep(sweep_dir: Path, tracking) -> str:
     results = []
     for key, ended in by_run.items():
         error = "; ".join(o["error"] for o in ended if o["error"]) or None
-        results.append(load(Path(key), error=error) if Path(key).is_dir() else Result(ended[0]["job"] or key, error=error))
+        results.append(
+            load(Path(key), error=error) if Path(key).is_dir() else Result(ended[0]["job"] or key, error=error)
+        )
     results.sort(key=lambda r: r.name)
     run_dirs = [k for k in by_run if Path(k).is_dir()]
     lines = sweep_table(results, load_paper_table()) if results else ["no job of the multirun ran"]
-    lines.append(f"Run folders: {os.path.commonpath(run_dirs) if run_dirs else '-'}   (sweep folder, with each job's log: {sweep_dir})")
+    lines.append(
+        f"Run folders: {os.path.commonpath(run_dirs) if run_dirs else '-'}   (sweep folder, with each job's log: {sweep_dir})"
+    )
     if tracking is not None:
         lines.append(mlflow_hint(tracking.enabled, tracking.uri, tracking.experiment, mlflow_executable()))
     return "\n".join(["", *lines])

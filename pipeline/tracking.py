@@ -5,14 +5,16 @@ same MLflow run. A multirun's parent run id reaches the jobs through PIPELINE_ML
 (set by pipeline.callbacks.MlflowSweepCallback). SQLite is shared by parallel jobs: every call is
 retried when the database is momentarily locked.
 """
+
 from __future__ import annotations
 
 import logging
 import os
 import random
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from omegaconf import OmegaConf
 
@@ -68,10 +70,9 @@ class Tracker:
         self.cfg, self.run_dir = cfg, Path(run_dir)
         self.run_id: str | None = None
 
-    def __enter__(self) -> "Tracker":
+    def __enter__(self) -> Tracker:
         if not self.enabled:
             return self
-        import mlflow
         from mlflow.tracking import MlflowClient
 
         experiment_id = ensure_experiment(self.cfg.tracking.uri, self.cfg.tracking.experiment)

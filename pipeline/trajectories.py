@@ -33,6 +33,7 @@ the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
 
 Units are SI throughout. `write_trajectories` writes atomically, so a crash never leaves half a file.
 """
+
 from __future__ import annotations
 
 import os
@@ -58,17 +59,22 @@ def required_columns(task: str) -> list[str]:
     return columns
 
 
-def validate_trajectories(table: pd.DataFrame, task: str, action_dim: int | None = None, source: str = "table",
-                          finite: bool = False) -> pd.DataFrame:
+def validate_trajectories(
+    table: pd.DataFrame, task: str, action_dim: int | None = None, source: str = "table", finite: bool = False
+) -> pd.DataFrame:
     """`table` as it is if it has the schema's columns (and, with `finite`, no NaN or inf in them or
     in the actions); UserError naming what is wrong otherwise."""
     missing = [c for c in required_columns(task) if c not in table.columns]
     if missing:
-        raise UserError(f"{source} lacks trajectory columns {missing} (schema: pipeline/trajectories.py, docs/trajectories.md)")
+        raise UserError(
+            f"{source} lacks trajectory columns {missing} (schema: pipeline/trajectories.py, docs/trajectories.md)"
+        )
     actions = [c for c in table.columns if c.startswith("a_")]
     if action_dim is not None and len(actions) != action_dim:
-        raise UserError(f"{source} has {len(actions)} action columns, the action space has {action_dim}: "
-                        f"was it recorded with another action_space?")
+        raise UserError(
+            f"{source} has {len(actions)} action columns, the action space has {action_dim}: "
+            f"was it recorded with another action_space?"
+        )
     if table.duplicated(["episode", "step"]).any():
         raise UserError(f"{source} has duplicate (episode, step) rows")
     if finite:
@@ -76,8 +82,10 @@ def validate_trajectories(table: pd.DataFrame, task: str, action_dim: int | None
         bad = [c for c in numbers.columns if not np.isfinite(numbers[c].to_numpy(dtype=float)).all()]
         if bad:
             rows = int((~np.isfinite(numbers[bad].to_numpy(dtype=float))).any(axis=1).sum())
-            raise UserError(f"{source} holds NaN or inf in columns {bad} ({rows} rows): every step needs finite values; "
-                            f"drop or repair those rows")
+            raise UserError(
+                f"{source} holds NaN or inf in columns {bad} ({rows} rows): every step needs finite values; "
+                f"drop or repair those rows"
+            )
     return table
 
 
@@ -92,10 +100,14 @@ def read_trajectories(path, task: str, action_dim: int | None = None, finite: bo
     """The trajectory table of a Parquet file, validated; UserError if it is missing or not one."""
     path = Path(str(path))
     if not path.is_file():
-        raise UserError(f"trajectory file {path} " + ("is a folder, not a Parquet file" if path.is_dir() else "does not exist"))
+        raise UserError(
+            f"trajectory file {path} " + ("is a folder, not a Parquet file" if path.is_dir() else "does not exist")
+        )
     try:
         table = pd.read_parquet(path)
     except Exception as error:  # pyarrow's ArrowInvalid and OSError, by what the file holds
-        raise UserError(f"trajectory file {path} is not a Parquet file ({one_line(str(error))[:160]}); "
-                        f"write it with pandas.DataFrame.to_parquet in the schema of docs/trajectories.md") from error
+        raise UserError(
+            f"trajectory file {path} is not a Parquet file ({one_line(str(error))[:160]}); "
+            f"write it with pandas.DataFrame.to_parquet in the schema of docs/trajectories.md"
+        ) from error
     return validate_trajectories(table, task, action_dim, source=str(path), finite=finite)

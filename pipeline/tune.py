@@ -5,6 +5,7 @@ Optuna maximises is their mean simulated success (the eval_sim protocol of the t
 The trial is one MLflow run under the sweep's parent run (its hyperparameters as params, each space's
 success and the objective as metrics), and each space's training run nests under the trial.
 """
+
 from __future__ import annotations
 
 import os
@@ -30,8 +31,13 @@ def trial_overrides(dcfg: DictConfig) -> list[str]:
 
 def space_run(overrides: list[str], space: str, root: Path, frames: int) -> list[str]:
     """The overrides of one space's run in a trial."""
-    return overrides + [f"action_space={space}", f"paths.root={root}", f"train.frames={frames}", "stages=[train,eval_sim,metrics]",
-                        "sweep.name=none"]
+    return overrides + [
+        f"action_space={space}",
+        f"paths.root={root}",
+        f"train.frames={frames}",
+        "stages=[train,eval_sim,metrics]",
+        "sweep.name=none",
+    ]
 
 
 def run_trial(dcfg: DictConfig, sweep_dir: Path) -> float:
@@ -48,7 +54,9 @@ def run_trial(dcfg: DictConfig, sweep_dir: Path) -> float:
         for space in dcfg.tune.spaces:
             cfg = compose(config_name="config", overrides=space_run(overrides, space, root, int(dcfg.tune.frames)))
             run_dir = run_stages(cfg)
-            record_outcome(f"trial{number} {space}", run_dir, None, sweep_dir)  # the sweep's summary lists every space run
+            record_outcome(
+                f"trial{number} {space}", run_dir, None, sweep_dir
+            )  # the sweep's summary lists every space run
             scores[space] = metrics.success_rate(pd.read_parquet(run_dir / "eval_sim.parquet"))
             trial.log({f"sr_sim/{space}": scores[space]})
         objective = statistics.fmean(scores.values())
@@ -70,7 +78,9 @@ class _TrialRun:
         from mlflow.tracking import MlflowClient
 
         self.client = MlflowClient(self.uri)
-        tags = {"tune_trial": self.name} | ({"mlflow.parentRunId": os.environ[PARENT_ENV]} if os.environ.get(PARENT_ENV) else {})
+        tags = {"tune_trial": self.name} | (
+            {"mlflow.parentRunId": os.environ[PARENT_ENV]} if os.environ.get(PARENT_ENV) else {}
+        )
         run = retry(self.client.create_run, ensure_experiment(self.uri, self.experiment), run_name=self.name, tags=tags)
         self.run_id, self.parent = run.info.run_id, os.environ.get(PARENT_ENV)
         params = [Param(k.lstrip("+"), v) for k, v in (o.split("=", 1) for o in self.overrides if "=" in o)]

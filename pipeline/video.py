@@ -4,6 +4,7 @@ The recorded joint (and object) positions are replayed kinematically into the sc
 with MuJoCo's offscreen renderer (MUJOCO_GL=egl, or osmesa, both software GL here), then written as
 mp4 and logged to MLflow.
 """
+
 from __future__ import annotations
 
 import os
@@ -15,7 +16,9 @@ import pandas as pd
 from pipeline.robot.limits import N_JOINTS
 
 
-def render_episode(task: str, episode: pd.DataFrame, fps: int, policy_hz: float, width: int = 480, height: int = 360) -> np.ndarray:
+def render_episode(
+    task: str, episode: pd.DataFrame, fps: int, policy_hz: float, width: int = 480, height: int = 360
+) -> np.ndarray:
     """Frames (T, H, W, 3) of one episode of a trajectory table."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
@@ -57,7 +60,9 @@ def maybe_record_video(cfg, table: pd.DataFrame, run_dir: Path, label: str, trac
     folder.mkdir(exist_ok=True)
     paths = []
     for episode_id in sorted(table["episode"].unique())[: cfg.eval.video_episodes]:
-        frames = render_episode(cfg.task.name, table[table["episode"] == episode_id], cfg.eval.video_fps, cfg.sim.policy_hz)
+        frames = render_episode(
+            cfg.task.name, table[table["episode"] == episode_id], cfg.eval.video_fps, cfg.sim.policy_hz
+        )
         paths.append(write_video(frames, folder / f"{label}_episode{int(episode_id)}.mp4", cfg.eval.video_fps))
     for path in paths:
         tracker.log_artifacts(path, "videos")

@@ -10,6 +10,7 @@
     python bench/ppo_update.py     | tee docs/bench/ppo_update.jsonl
     python scripts/render_benchmarks.py
 """
+
 from __future__ import annotations
 
 import json
@@ -60,24 +61,32 @@ def env_table(df: pd.DataFrame) -> str:
     keys = ["task", "action_space"]
     rates = df.pivot_table(index=keys, columns="n_envs", values="steps_per_s").round(0).astype(int)
     rates.columns = [f"N={c}" for c in rates.columns]
-    parts = ["Policy steps per second of the batched TorchRL env (random actions):\n\n" + rates.reset_index().to_markdown(index=False),
-             "Fraction of the physics bound, the issue's: mujoco.rollout of the same scene and substeps, 2 threads, constant"
-             " controls (the median ratio of alternating env and bound segments):\n\n" + _fractions(df, "fraction_of_bound").to_markdown(index=False),
-             "Fraction of the batch bound: mujoco.batch.Batch, the env's own physics engine, on the same scene,"
-             " substeps, threads and recorded fields, constant controls:\n\n"
-             + _fractions(df, "fraction_of_batch_bound").to_markdown(index=False),
-             "Physics bound (mujoco.rollout), policy steps/s, median over the spaces' measurements:\n\n"
-             + _bounds(df, "bound_steps_per_s").to_markdown(index=False),
-             "Batch bound (mujoco.batch.Batch), policy steps/s, median over the spaces' measurements:\n\n"
-             + _bounds(df, "batch_bound_steps_per_s").to_markdown(index=False)]
+    parts = [
+        "Policy steps per second of the batched TorchRL env (random actions):\n\n"
+        + rates.reset_index().to_markdown(index=False),
+        "Fraction of the physics bound, the issue's: mujoco.rollout of the same scene and substeps, 2 threads, constant"
+        " controls (the median ratio of alternating env and bound segments):\n\n"
+        + _fractions(df, "fraction_of_bound").to_markdown(index=False),
+        "Fraction of the batch bound: mujoco.batch.Batch, the env's own physics engine, on the same scene,"
+        " substeps, threads and recorded fields, constant controls:\n\n"
+        + _fractions(df, "fraction_of_batch_bound").to_markdown(index=False),
+        "Physics bound (mujoco.rollout), policy steps/s, median over the spaces' measurements:\n\n"
+        + _bounds(df, "bound_steps_per_s").to_markdown(index=False),
+        "Batch bound (mujoco.batch.Batch), policy steps/s, median over the spaces' measurements:\n\n"
+        + _bounds(df, "batch_bound_steps_per_s").to_markdown(index=False),
+    ]
     return "\n\n".join(parts)
 
 
 def repeats_table(df: pd.DataFrame) -> str:
-    spread = df.groupby(["task", "action_space", "n_envs"])[["fraction_of_bound", "fraction_of_batch_bound"]].agg(["min", "median", "max"])
+    spread = df.groupby(["task", "action_space", "n_envs"])[["fraction_of_bound", "fraction_of_batch_bound"]].agg(
+        ["min", "median", "max"]
+    )
     spread.columns = [f"{column} {stat}" for column, stat in spread.columns]
-    return ("How much one point of the table above varies: the fractions of the bounds over repeated measurements"
-            " in one run:\n\n" + spread.reset_index().to_markdown(index=False))
+    return (
+        "How much one point of the table above varies: the fractions of the bounds over repeated measurements"
+        " in one run:\n\n" + spread.reset_index().to_markdown(index=False)
+    )
 
 
 def learning_table(df: pd.DataFrame) -> str:
@@ -99,27 +108,43 @@ def learning_table(df: pd.DataFrame) -> str:
         key = "setup" if "setup" in runs and pd.notna(runs["setup"].iloc[-1]) else "commit"
         newest = runs[runs[key] == runs[key].iloc[-1]]
         ref = paper.loc[(task, space)] if (task, space) in paper.index else None
-        rows.append({
-            "task": task, "action_space": space, "seeds": " ".join(str(s) for s in newest["seed"]),
-            "SR sim [%] (median, min)": f"{100 * newest['sr_sim'].median():.0f} ({100 * newest['sr_sim'].min():.0f})",
-            "paper SR sim [%]": f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "",
-            "budget [frames]": f"{newest['frames'].max():.0f}",
-            "frames to 95% (median)": _median_or_dash(newest["frames_to_95"]),
-            "train s (median)": f"{newest['seconds'].median():.0f}", "frames/s": f"{newest['frames_per_s'].median():.0f}",
-            "precision": ",".join(sorted(set(newest["precision"]))), "commit": newest["commit"].iloc[-1],
-            "current defaults": "yes" if key == "setup" and newest["setup"].iloc[-1] == setup_id(
-                compose_config([f"task={task}", f"action_space={space}"])) else "no",
-        })
+        rows.append(
+            {
+                "task": task,
+                "action_space": space,
+                "seeds": " ".join(str(s) for s in newest["seed"]),
+                "SR sim [%] (median, min)": f"{100 * newest['sr_sim'].median():.0f} ({100 * newest['sr_sim'].min():.0f})",
+                "paper SR sim [%]": f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "",
+                "budget [frames]": f"{newest['frames'].max():.0f}",
+                "frames to 95% (median)": _median_or_dash(newest["frames_to_95"]),
+                "train s (median)": f"{newest['seconds'].median():.0f}",
+                "frames/s": f"{newest['frames_per_s'].median():.0f}",
+                "precision": ",".join(sorted(set(newest["precision"]))),
+                "commit": newest["commit"].iloc[-1],
+                "current defaults": "yes"
+                if key == "setup"
+                and newest["setup"].iloc[-1] == setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+                else "no",
+            }
+        )
     order = {name: i for i, name in enumerate(ACTION_SPACE_NAMES)}
     table = pd.DataFrame(rows)
     if not table.empty:
-        table = table.sort_values(["task", "action_space"], key=lambda c: c.map(order) if c.name == "action_space" else c)
+        table = table.sort_values(
+            ["task", "action_space"], key=lambda c: c.map(order) if c.name == "action_space" else c
+        )
     parts = [table.to_markdown(index=False) if not table.empty else "No default-config runs yet."]
     experiments = df[~df["defaults"]]
     if not experiments.empty:
         shown = experiments.assign(overrides=experiments["overrides"].map(" ".join))[
-            ["task", "action_space", "seed", "overrides", "sr_sim", "frames_to_95", "seconds", "precision", "commit"]]
-        parts += ["", "Experiments (runs with overrides, in the order they were made):", "", shown.to_markdown(index=False)]
+            ["task", "action_space", "seed", "overrides", "sr_sim", "frames_to_95", "seconds", "precision", "commit"]
+        ]
+        parts += [
+            "",
+            "Experiments (runs with overrides, in the order they were made):",
+            "",
+            shown.to_markdown(index=False),
+        ]
     return "\n".join(parts)
 
 
@@ -136,7 +161,10 @@ def readme_learning_table(df: pd.DataFrame) -> str:
 
     paper = load_paper_table().set_index(["task", "action_space"])
     current = df[df["overrides"].map(lambda o: not o)]
-    lines = ["| space | reach SR sim [%] | seeds | paper | push SR sim [%] | seeds | paper |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| space | reach SR sim [%] | seeds | paper | push SR sim [%] | seeds | paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for space in sorted(ACTION_SPACE_NAMES, key=space_sort_key):
         cells = [space_label(space)]
         for task in ("reach", "push"):
@@ -146,8 +174,10 @@ def readme_learning_table(df: pd.DataFrame) -> str:
             else:
                 runs = runs.iloc[0:0]
             sr = 100 * runs["sr_sim"]
-            cells += [f"{sr.median():.0f}" + (f" (min {sr.min():.0f})" if len(sr) > 1 else "") if len(sr) else "–",
-                      " ".join(str(s) for s in sorted(runs["seed"])) or "–"]
+            cells += [
+                f"{sr.median():.0f}" + (f" (min {sr.min():.0f})" if len(sr) > 1 else "") if len(sr) else "–",
+                " ".join(str(s) for s in sorted(runs["seed"])) or "–",
+            ]
             ref = paper.loc[(task, space)] if (task, space) in paper.index else None
             cells.append(f"{ref['sr_sim_mean']:.0f} ± {ref['sr_sim_std']:.0f}" if ref is not None else "–")
         lines.append("| " + " | ".join(cells) + " |")
@@ -171,15 +201,22 @@ def _median_or_dash(values: pd.Series) -> str:
 
 def main() -> None:
     machine = "2 cores, 24 GiB, no GPU (the project's development machine)"
-    parts = ["# Benchmarks", "", f"Measured on {machine}. Regenerate: run the commands below, then "
-             "`python scripts/render_benchmarks.py`. Raw JSON lines: `docs/bench/`.", ""]
+    parts = [
+        "# Benchmarks",
+        "",
+        f"Measured on {machine}. Regenerate: run the commands below, then "
+        "`python scripts/render_benchmarks.py`. Raw JSON lines: `docs/bench/`.",
+        "",
+    ]
     for name, command in COMMANDS.items():
         df = load(name)
         parts += [f"## {name}", "", f"`{command}`", ""]
         if df is None:
             parts += ["Not measured yet.", ""]
             continue
-        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table, "learning": learning_table}.get(name, lambda d: d.to_markdown(index=False))
+        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table, "learning": learning_table}.get(
+            name, lambda d: d.to_markdown(index=False)
+        )
         parts += [render(df), ""]
     (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
     learning = load("learning")

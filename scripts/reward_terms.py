@@ -4,6 +4,7 @@ averaged over windows of frames, as JSON lines (one per window). Look at these b
     python scripts/reward_terms.py outputs/runs/push/jv/seed0
     python scripts/reward_terms.py outputs/runs/push/jv/seed0 --window 500000 --label "push 2.0" >> docs/bench/reward_terms.jsonl
 """
+
 from __future__ import annotations
 
 import argparse
@@ -11,7 +12,6 @@ import json
 from pathlib import Path
 
 import pandas as pd
-
 
 COUNTS = ("unstable", "object_lost")  # train.csv holds their totals since the start: per window, the increase
 
@@ -43,7 +43,11 @@ def main() -> None:
     if args.window < 1:
         parser.error(f"--window={args.window} must be >= 1 frame")
     for row in windows(pd.read_csv(log_path), args.window).to_dict("records"):
-        print(json.dumps({"run": str(args.run_dir), "label": args.label} | {k: round(float(v), 4) for k, v in row.items()}))
+        print(
+            json.dumps(
+                {"run": str(args.run_dir), "label": args.label} | {k: round(float(v), 4) for k, v in row.items()}
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """Build the report of a sample of the study into docs/sample/ (the README shows it).
 
-    python bench/sweep.py --root outputs/sample     # reach x 13 spaces x seed 0 (and a push run)
-    python scripts/sample_report.py outputs/sample
+python bench/sweep.py --root outputs/sample     # reach x 13 spaces x seed 0 (and a push run)
+python scripts/sample_report.py outputs/sample
 """
+
 from __future__ import annotations
 
 import shutil

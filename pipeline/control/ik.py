@@ -1,4 +1,5 @@
 """Differential inverse kinematics: damped pseudo-inverse with a null-space pull towards q_def."""
+
 from __future__ import annotations
 
 import numpy as np

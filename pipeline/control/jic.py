@@ -7,6 +7,7 @@ One law, two realisations that tests hold equal:
   (force = ctrl + bias_1 q + bias_2 dq) with MuJoCo's gravity compensation added at the joints,
   which lets `mujoco.batch` run the controller inside its threads in the training simulation.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

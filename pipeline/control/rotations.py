@@ -5,6 +5,7 @@ CP represents orientation targets in the continuous 6D representation of Zhou et
 rotation matrix. CV commands angular velocity as rates of intrinsic XYZ Euler angles
 (R = Rx(roll) Ry(pitch) Rz(yaw)), as the paper does.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,6 +16,7 @@ _EPS = 1e-9
 # Speed notes (the batched env calls these every step on (N, 3) and (N, 3, 3) arrays): a reduction over
 # a last axis of length 3 costs several times a few elementwise operations on its components, and
 # filling an empty array beats np.stack; so dot products go through einsum and matrices are filled.
+
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis; np.cross's generality costs more than the arithmetic at our sizes."""
@@ -90,7 +92,9 @@ def log_map(rotation: np.ndarray) -> np.ndarray:
     result = scale * skew
     if np.any(near_pi):
         # Near pi the skew part vanishes; the axis comes from the symmetric part of R.
-        sym = (rotation[near_pi] + np.swapaxes(rotation[near_pi], -1, -2)) / 2.0 - np.eye(3) * cos[near_pi][..., None, None]
+        sym = (rotation[near_pi] + np.swapaxes(rotation[near_pi], -1, -2)) / 2.0 - np.eye(3) * cos[near_pi][
+            ..., None, None
+        ]
         column = np.argmax(np.linalg.norm(sym, axis=-2), axis=-1)
         axis = np.take_along_axis(sym, column[..., None, None].repeat(3, axis=-2), axis=-1)[..., 0]
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
@@ -127,8 +131,10 @@ def euler_xyz(rotation: np.ndarray) -> np.ndarray:
     # atan2(-R01, R00) (0/0 at pitch = +-pi/2) this stays exact at and near gimbal lock, where it
     # absorbs whatever roll the first line returned.
     cos_roll, sin_roll = np.cos(roll), np.sin(roll)
-    yaw = np.arctan2(cos_roll * rotation[..., 1, 0] + sin_roll * rotation[..., 2, 0],
-                     cos_roll * rotation[..., 1, 1] + sin_roll * rotation[..., 2, 1])
+    yaw = np.arctan2(
+        cos_roll * rotation[..., 1, 0] + sin_roll * rotation[..., 2, 0],
+        cos_roll * rotation[..., 1, 1] + sin_roll * rotation[..., 2, 1],
+    )
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
@@ -159,6 +165,7 @@ def euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
 
 def rotation_xyz(euler: np.ndarray) -> np.ndarray:
     """R = Rx(roll) Ry(pitch) Rz(yaw): (..., 3) -> (..., 3, 3)."""
+
     def axis_rotation(angle, i, j):
         c, s = np.cos(angle), np.sin(angle)
         r = np.broadcast_to(np.eye(3), angle.shape + (3, 3)).copy()

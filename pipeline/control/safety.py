@@ -4,6 +4,7 @@ Every array is shaped (N, 7): N worlds, joints 1..7. The "real" robot (twin) app
 control targets of every action space but joint torque; with ``enabled=False`` the
 layer is a passthrough so that torque control shares the code path.
 """
+
 from __future__ import annotations
 
 import math
@@ -81,8 +82,17 @@ class JointRateLimiter:
 
     MODES = ("tracking", "libfranka")
 
-    def __init__(self, dt: float, margin: float = 1.0, dq_max=None, ddq_max=None, dddq_max=None,
-                 mode: str = "tracking", k_p=None, approach: float = 0.5):
+    def __init__(
+        self,
+        dt: float,
+        margin: float = 1.0,
+        dq_max=None,
+        ddq_max=None,
+        dddq_max=None,
+        mode: str = "tracking",
+        k_p=None,
+        approach: float = 0.5,
+    ):
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError("dt must be positive and finite")
         if not (0.0 < margin <= 1.0):
@@ -94,10 +104,14 @@ class JointRateLimiter:
         self.dt = float(dt)
         self.margin = float(margin)
         self.mode = mode
-        limits = [JOINT.dq_max if dq_max is None else dq_max,
-                  JOINT.ddq_max if ddq_max is None else ddq_max,
-                  JOINT.dddq_max if dddq_max is None else dddq_max]
-        self.dq_max, self.ddq_max, self.dddq_max = (self.margin * np.asarray(limit, dtype=np.float64) for limit in limits)
+        limits = [
+            JOINT.dq_max if dq_max is None else dq_max,
+            JOINT.ddq_max if ddq_max is None else ddq_max,
+            JOINT.dddq_max if dddq_max is None else dddq_max,
+        ]
+        self.dq_max, self.ddq_max, self.dddq_max = (
+            self.margin * np.asarray(limit, dtype=np.float64) for limit in limits
+        )
         for limit in (self.dq_max, self.ddq_max, self.dddq_max):
             if not (np.all(np.isfinite(limit)) and np.all(limit > 0)):
                 raise ValueError("limits must be positive and finite")
@@ -198,8 +212,16 @@ class SafetyLayer:
     finite-difference velocity of what the filter gave.
     """
 
-    def __init__(self, cutoff_hz: float = 5.0, dt: float = 1e-3, margin: float = 1.0, enabled: bool = True,
-                 mode: str = "tracking", low_pass: bool = True, rate_limit: bool = True):
+    def __init__(
+        self,
+        cutoff_hz: float = 5.0,
+        dt: float = 1e-3,
+        margin: float = 1.0,
+        enabled: bool = True,
+        mode: str = "tracking",
+        low_pass: bool = True,
+        rate_limit: bool = True,
+    ):
         self.enabled = bool(enabled)
         self.low_pass, self.rate_limit = bool(low_pass), bool(rate_limit)
         self.dt = float(dt)

@@ -4,6 +4,7 @@ JP holds q_d and differentiates it (dq_d is the first-order difference of consec
 ticks, so a jump shows up as one large dq_d tick); JV integrates q_d from dq_d at every tick; JT passes
 a feed-forward torque. Shared by every backend: the training simulation, the twin and hardware.
 """
+
 from __future__ import annotations
 
 import numpy as np

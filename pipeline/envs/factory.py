@@ -1,4 +1,5 @@
 """Build action spaces, tasks and environments from a validated `Config`."""
+
 from __future__ import annotations
 
 import mujoco
@@ -21,11 +22,22 @@ def make_action_space(cfg: Config) -> ActionSpace:
 
 def make_task(cfg: Config) -> Task:
     t = cfg.task
-    common = dict(rewards_=t.rewards, success_epsilon=t.success_epsilon, goal_low=t.goal_low, goal_high=t.goal_high, init_noise=t.init_noise)
+    common = dict(
+        rewards_=t.rewards,
+        success_epsilon=t.success_epsilon,
+        goal_low=t.goal_low,
+        goal_high=t.goal_high,
+        init_noise=t.init_noise,
+    )
     if t.name == "reach":
         return Reach(**common)
-    return Push(**common, object_low=t.object_low, object_high=t.object_high, object_half_size=t.object_half_size,
-                min_goal_distance=t.min_goal_distance)
+    return Push(
+        **common,
+        object_low=t.object_low,
+        object_high=t.object_high,
+        object_half_size=t.object_half_size,
+        min_goal_distance=t.min_goal_distance,
+    )
 
 
 def make_impedance(cfg: Config, action_space: ActionSpace) -> JointImpedance:
@@ -42,31 +54,62 @@ def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomiza
     return ObjectRandomization(tuple(cfg.dr.friction), tuple(cfg.dr.mass), geom, body)
 
 
-def make_sim_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False,
-                 stagger_episodes: bool = False) -> PandaVecEnv:
+def make_sim_env(
+    cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False, stagger_episodes: bool = False
+) -> PandaVecEnv:
     """The training simulation for cfg's task and action space, N worlds."""
     s = cfg.sim
     model = load_scene(cfg.task.name, 1.0 / s.physics_hz, JointDynamics(s.armature, s.joint_damping))
     action_space = make_action_space(cfg)
     randomization = _object_randomization(cfg, model)
-    backend = SimBackend(model, n_worlds, make_impedance(cfg, action_space), round(s.physics_hz / s.policy_hz),
-                         n_threads=s.n_threads, max_joint_speed=s.max_joint_speed)
-    return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(model), cfg.task.episode_steps, seed,
-                       randomization=randomization, track_constraints=track_constraints,
-                       stagger_episodes=stagger_episodes)
+    backend = SimBackend(
+        model,
+        n_worlds,
+        make_impedance(cfg, action_space),
+        round(s.physics_hz / s.policy_hz),
+        n_threads=s.n_threads,
+        max_joint_speed=s.max_joint_speed,
+    )
+    return PandaVecEnv(
+        make_task(cfg),
+        action_space,
+        backend,
+        PandaKinematics(model),
+        cfg.task.episode_steps,
+        seed,
+        randomization=randomization,
+        track_constraints=track_constraints,
+        stagger_episodes=stagger_episodes,
+    )
 
 
-def make_twin_env(cfg: Config, n_worlds: int, seed: int, track_constraints: bool = True, n_threads: int | None = None,
-                  params=None) -> PandaVecEnv:
+def make_twin_env(
+    cfg: Config, n_worlds: int, seed: int, track_constraints: bool = True, n_threads: int | None = None, params=None
+) -> PandaVecEnv:
     """The twin ("real" robot) for cfg's task and action space, N worlds; `params` (a TwinParams) in
     place of cfg's first draw (another draw, a variant of the gap budget)."""
     from pipeline.real.twin import TwinBackend, TwinParams
 
     params = TwinParams.from_config(dict(cfg.real.twin)) if params is None else params
     action_space = make_action_space(cfg)
-    backend = TwinBackend(cfg.task.name, n_worlds, make_impedance(cfg, action_space), cfg.sim.policy_hz, params,
-                          JointDynamics(cfg.sim.armature, cfg.sim.joint_damping), torque_mode=action_space.mode == "torque",
-                          n_threads=cfg.sim.n_threads if n_threads is None else n_threads, noise_seed=seed,
-                          max_joint_speed=cfg.sim.max_joint_speed)
-    return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(backend.model), cfg.task.episode_steps, seed,
-                       track_constraints=track_constraints)
+    backend = TwinBackend(
+        cfg.task.name,
+        n_worlds,
+        make_impedance(cfg, action_space),
+        cfg.sim.policy_hz,
+        params,
+        JointDynamics(cfg.sim.armature, cfg.sim.joint_damping),
+        torque_mode=action_space.mode == "torque",
+        n_threads=cfg.sim.n_threads if n_threads is None else n_threads,
+        noise_seed=seed,
+        max_joint_speed=cfg.sim.max_joint_speed,
+    )
+    return PandaVecEnv(
+        make_task(cfg),
+        action_space,
+        backend,
+        PandaKinematics(backend.model),
+        cfg.task.episode_steps,
+        seed,
+        track_constraints=track_constraints,
+    )

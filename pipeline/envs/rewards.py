@@ -4,6 +4,7 @@ Every scale (lambda) and threshold comes from conf/task/*.yaml. The distance ter
 scale sigma: lambda_r / (1 + (d / sigma)^2). sigma = 1 m is the paper's literal formula, which is
 nearly flat over the workspace (0.92 at 30 cm); sigma = 0.1 m keeps the shape and makes it learnable.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -4,6 +4,7 @@ The joint impedance controller runs as MuJoCo actuators (see control/jic.py), so
 (all controller ticks of all worlds) is one multi-threaded call. Per-world values of model fields let
 push randomise each box's friction and mass without a model per world.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,10 +38,10 @@ class Ticks:
     dt: float
     # The same step on the clock constraints are judged on, where it differs from the controller's (the
     # 1 kHz twin's, judged at the training simulation's 120 Hz: pipeline/real/twin.py); None: these ticks.
-    judged: "Ticks | None" = None
+    judged: Ticks | None = None
 
     @property
-    def for_constraints(self) -> "Ticks":
+    def for_constraints(self) -> Ticks:
         return self if self.judged is None else self.judged
 
 
@@ -51,8 +52,15 @@ class SimBackend:
     friction and mass) at no cost; why not `mujoco.rollout`, with the measurements: docs/physics.md.
     """
 
-    def __init__(self, model: mujoco.MjModel, n_worlds: int, impedance: JointImpedance, ticks_per_step: int,
-                 n_threads: int = 2, max_joint_speed: float = 20.0):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        n_worlds: int,
+        impedance: JointImpedance,
+        ticks_per_step: int,
+        n_threads: int = 2,
+        max_joint_speed: float = 20.0,
+    ):
         self.n_worlds, self.ticks_per_step, self.dt = n_worlds, ticks_per_step, model.opt.timestep
         self.impedance = impedance
         impedance.configure_actuators(model)
@@ -103,8 +111,11 @@ class SimBackend:
         records = self._rollout(n_ticks, control)
         q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
         sensors = records["sensordata"]
-        unstable = (~np.all(np.isfinite(self.qpos), axis=1) | ~np.all(np.isfinite(self.qvel), axis=1)
-                    | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1))
+        unstable = (
+            ~np.all(np.isfinite(self.qpos), axis=1)
+            | ~np.all(np.isfinite(self.qvel), axis=1)
+            | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1)
+        )
         self.applied_tau = sensors[:, -1, :N_JOINTS].copy()
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
         return Ticks(q.copy(), dq.copy(), sensors[:, :, :N_JOINTS].copy(), q_d, self.dt), unstable
@@ -115,18 +126,28 @@ class SimBackend:
         cost 12 us of Python a call, a tenth of a single world's step; the arrays and control are the ones
         they checked (mujoco is pinned; tests/unit/test_single_world.py holds both paths equal)."""
         records = self._records.get(n_ticks)
-        if (records is None or control.shape != (self.n_worlds, n_ticks, self.model.nu) or control.dtype != np.float64
-                or not hasattr(self.batch, "_b")):  # another mujoco than the pinned one: the public call only
+        if (
+            records is None
+            or control.shape != (self.n_worlds, n_ticks, self.model.nu)
+            or control.dtype != np.float64
+            or not hasattr(self.batch, "_b")
+        ):  # another mujoco than the pinned one: the public call only
             records = self.batch.rollout(n_ticks, control, record=RECORDED, out=records)
             self._records[n_ticks] = records
             self._record_lists[n_ticks] = [(item, 0, records[item]) for item in RECORDED]
         else:
-            self.batch._check(None, self.batch._b.rollout(None, n_ticks, control, CTRL_SPEC, self._record_lists[n_ticks]))
+            self.batch._check(
+                None, self.batch._b.rollout(None, n_ticks, control, CTRL_SPEC, self._record_lists[n_ticks])
+            )
         return records
 
     def state_dict(self) -> dict:
-        state = {"state": self.state.copy(), "q_d": self.targets.q_d.copy(), "applied_tau": self.applied_tau.copy(),
-                 "controller_tau": self.controller_tau.copy()}
+        state = {
+            "state": self.state.copy(),
+            "q_d": self.targets.q_d.copy(),
+            "applied_tau": self.applied_tau.copy(),
+            "controller_tau": self.controller_tau.copy(),
+        }
         for field in PER_WORLD_FIELDS:  # randomised box parameters are part of the worlds' state
             values = self.batch.expanded(field)
             if values is not None:
@@ -135,8 +156,10 @@ class SimBackend:
 
     def load_state_dict(self, state: dict) -> None:
         if state["state"].shape != self.state.shape:  # another scene, N, or a checkpoint of the rollout backend
-            raise ValueError(f"checkpoint holds world states of shape {state['state'].shape}; this backend's are "
-                             f"{self.state.shape} (N worlds x mjSTATE_INTEGRATION of its scene)")
+            raise ValueError(
+                f"checkpoint holds world states of shape {state['state'].shape}; this backend's are "
+                f"{self.state.shape} (N worlds x mjSTATE_INTEGRATION of its scene)"
+            )
         self.state[:] = state["state"]
         self.targets.q_d[:] = state["q_d"]
         self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]

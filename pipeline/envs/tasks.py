@@ -3,6 +3,7 @@
 A task sees the world through `WorldState` (batched arrays) and never touches the simulator, so the
 same task runs on the training simulation, the twin and recorded logs.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -96,8 +97,10 @@ class Reach(Task):
     def reward_terms(self, s, a, a_previous):
         k = self.scales
         d = self.task_distance(s)
-        return {"distance": rewards.distance_reward(d, k.distance, k.length_scale),
-                "exact": rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact)} | self._penalties(s, a, a_previous)
+        return {
+            "distance": rewards.distance_reward(d, k.distance, k.length_scale),
+            "exact": rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact),
+        } | self._penalties(s, a, a_previous)
 
 
 class Push(Task):
@@ -105,8 +108,18 @@ class Push(Task):
 
     name, obs_dim, has_object = "push", 33, True  # q, dq, ee, obj, obj quat, goal, obj - ee, goal - obj
 
-    def __init__(self, rewards_, success_epsilon, goal_low, goal_high, init_noise, object_low, object_high,
-                 object_half_size: float, min_goal_distance: float):
+    def __init__(
+        self,
+        rewards_,
+        success_epsilon,
+        goal_low,
+        goal_high,
+        init_noise,
+        object_low,
+        object_high,
+        object_half_size: float,
+        min_goal_distance: float,
+    ):
         super().__init__(rewards_, success_epsilon, goal_low, goal_high, init_noise)
         self.object_low, self.object_high = np.asarray(object_low, float), np.asarray(object_high, float)
         self.object_half_size, self.min_goal_distance = object_half_size, min_goal_distance
@@ -143,8 +156,12 @@ class Push(Task):
     def reward_terms(self, s, a, a_previous):
         k = self.scales
         reach = rewards.distance(s.ee, s.obj)
-        return {
-            "distance": rewards.distance_reward(reach, k.distance, k.length_scale),
-            "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact),
-            "push": rewards.distance_reward(self.task_distance(s), k.push, k.push_length_scale),
-        } | self._penalties(s, a, a_previous) | {"collision": -rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)}
+        return (
+            {
+                "distance": rewards.distance_reward(reach, k.distance, k.length_scale),
+                "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact),
+                "push": rewards.distance_reward(self.task_distance(s), k.push, k.push_length_scale),
+            }
+            | self._penalties(s, a, a_previous)
+            | {"collision": -rewards.collision_penalty(s.ee[:, 2], k.collision_height, k.collision)}
+        )

@@ -3,6 +3,7 @@
 One EnvBase over N worlds instead of a ParallelEnv of N processes: on 2 cores the per-call overhead
 of TorchRL (about 1 ms) must be paid once per policy step, not once per world.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -32,8 +33,14 @@ class PandaTorchEnv(EnvBase):
         flag = Categorical(2, shape=(n, 1), dtype=torch.bool, device=device)
         self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), shape=(n,))
 
-    def _output(self, obs: np.ndarray, success: np.ndarray, done: np.ndarray, reward: np.ndarray | None = None,
-                reward_terms: dict | None = None) -> TensorDict:
+    def _output(
+        self,
+        obs: np.ndarray,
+        success: np.ndarray,
+        done: np.ndarray,
+        reward: np.ndarray | None = None,
+        reward_terms: dict | None = None,
+    ) -> TensorDict:
         n = self.vec_env.n_worlds
         done_t = torch.from_numpy(done).view(n, 1)
         names = self.vec_env.task.reward_names
@@ -62,7 +69,10 @@ class PandaTorchEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         result = self.vec_env.step(tensordict.get("action").detach().cpu().numpy())
-        return self._terminate(self._output(result.obs, result.success, result.done, result.reward, result.reward_terms), result.object_lost)
+        return self._terminate(
+            self._output(result.obs, result.success, result.done, result.reward, result.reward_terms),
+            result.object_lost,
+        )
 
     def _terminate(self, out: TensorDict, lost: np.ndarray) -> TensorDict:
         """Worlds whose object left the table end in a terminal state: terminated, not truncated."""

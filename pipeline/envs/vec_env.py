@@ -4,6 +4,7 @@ This is the environment every stage uses: training wraps it for TorchRL (envs/to
 evaluation and replay call it directly. The backend is the only part that differs between the
 training simulation and the real robot (twin, hardware).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -15,7 +16,6 @@ from pipeline.control.action_spaces import ActionSpace, Feedback
 from pipeline.envs.table import Table
 from pipeline.envs.tasks import EpisodeStart, Task, WorldState
 from pipeline.robot.kinematics import PandaKinematics
-from pipeline.robot.limits import N_JOINTS
 
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 # No valid state of the arm or the box is this many metres or rad/s from zero; a blown-up world can stay
@@ -49,16 +49,27 @@ class ObjectRandomization:
         friction = rng.uniform(*self.friction, len(worlds))
         backend.per_world("geom_friction")[worlds, self.geom, 0] = friction
         backend.per_world("body_mass")[worlds, self.body] = mass
-        backend.per_world("body_inertia")[worlds, self.body] = model.body_inertia[self.body] * (mass / model.body_mass[self.body])[:, None]
+        backend.per_world("body_inertia")[worlds, self.body] = (
+            model.body_inertia[self.body] * (mass / model.body_mass[self.body])[:, None]
+        )
         # Mass and inertia feed constants MuJoCo derives at compile time (the box's mass matrix, dof_M0):
         # without recomputing them the box's dynamics mix the new and the nominal mass (docs/physics.md).
         backend.refresh_constants(worlds)
 
 
 class PandaVecEnv:
-    def __init__(self, task: Task, action_space: ActionSpace, backend, kinematics: PandaKinematics,
-                 episode_steps: int, seed: int, randomization: ObjectRandomization | None = None,
-                 track_constraints: bool = False, stagger_episodes: bool = False):
+    def __init__(
+        self,
+        task: Task,
+        action_space: ActionSpace,
+        backend,
+        kinematics: PandaKinematics,
+        episode_steps: int,
+        seed: int,
+        randomization: ObjectRandomization | None = None,
+        track_constraints: bool = False,
+        stagger_episodes: bool = False,
+    ):
         self.task, self.action_space, self.backend, self.kinematics = task, action_space, backend, kinematics
         # Training: the first full reset gives each world a random head start on its time limit, so
         # the worlds' episodes end at different steps and every rollout holds every phase of an episode.
@@ -148,13 +159,23 @@ class PandaVecEnv:
         record = {}
         if self.track_constraints:
             judged = ticks.for_constraints
-            flags, self._history = self.constraint_violations(judged.q, judged.dq, judged.tau, judged.dt,
-                                                              history=self._history, fresh=self._fresh)
+            flags, self._history = self.constraint_violations(
+                judged.q, judged.dq, judged.tau, judged.dt, history=self._history, fresh=self._fresh
+            )
             record = {
-                "a": action, "target": target, "feedback": self.action_space.feedback(fb),
-                "next_feedback": self.action_space.feedback(next_fb), "q": next_fb.q, "dq": next_fb.dq,
-                "tau": ticks.tau[:, -1], "ee": world.ee, "goal": self.goal.copy(), "obj": world.obj,
-                "reward": reward, "success": success, "viol": flags,
+                "a": action,
+                "target": target,
+                "feedback": self.action_space.feedback(fb),
+                "next_feedback": self.action_space.feedback(next_fb),
+                "q": next_fb.q,
+                "dq": next_fb.dq,
+                "tau": ticks.tau[:, -1],
+                "ee": world.ee,
+                "goal": self.goal.copy(),
+                "obj": world.obj,
+                "reward": reward,
+                "success": success,
+                "viol": flags,
             }
         self._fresh[:] = False
         self.steps += 1
@@ -191,10 +212,18 @@ class PandaVecEnv:
         """Everything needed to continue exactly where the worlds are (numpy arrays and the RNG)."""
         return {
             "backend": self.backend.state_dict(),
-            "integrator": None if self.action_space.integrator.previous is None else self.action_space.integrator.previous.copy(),
-            "goal": self.goal.copy(), "steps": self.steps.copy(), "previous_action": self.previous_action.copy(),
-            "obs": self.obs.copy(), "fresh": self._fresh.copy(), "history": self._history, "object_off": self._object_off.copy(),
-            "rng": self.rng.bit_generator.state, "unstable_total": self.unstable_total,
+            "integrator": None
+            if self.action_space.integrator.previous is None
+            else self.action_space.integrator.previous.copy(),
+            "goal": self.goal.copy(),
+            "steps": self.steps.copy(),
+            "previous_action": self.previous_action.copy(),
+            "obs": self.obs.copy(),
+            "fresh": self._fresh.copy(),
+            "history": self._history,
+            "object_off": self._object_off.copy(),
+            "rng": self.rng.bit_generator.state,
+            "unstable_total": self.unstable_total,
             "object_lost_total": self.object_lost_total,
         }
 

@@ -9,6 +9,7 @@
 1.x has no plugin entry points: an environment package registers when it is imported). `-Twin-v0`
 runs the same policy interface on the twin, the stand-in for the real robot (docs/real_robot.md).
 """
+
 from __future__ import annotations
 
 import gymnasium
@@ -20,7 +21,8 @@ __all__ = ["PandaEnv", "PandaVectorEnv", "env_config", "register_envs", "ENV_IDS
 NAMESPACE = "ActionSpaceStudy"
 ENV_IDS = {
     f"{NAMESPACE}/Panda{task.capitalize()}{suffix}-v0": {"task": task, "backend": backend}
-    for task in ("reach", "push") for suffix, backend in (("", "sim"), ("-Twin", "twin"))
+    for task in ("reach", "push")
+    for suffix, backend in (("", "sim"), ("-Twin", "twin"))
 }
 
 
@@ -29,8 +31,12 @@ def register_envs() -> None:
     TimeLimit wrapper is added: the time limit is the pipeline's, truncation included."""
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="pipeline.gym.env:PandaEnv",
-                               vector_entry_point="pipeline.gym.env:PandaVectorEnv", kwargs=kwargs)
+            gymnasium.register(
+                env_id,
+                entry_point="pipeline.gym.env:PandaEnv",
+                vector_entry_point="pipeline.gym.env:PandaVectorEnv",
+                kwargs=kwargs,
+            )
 
 
 register_envs()

@@ -6,9 +6,11 @@ observations, rewards, success and episode ends are exactly those that training 
 As in the TorchRL env (envs/torchrl_env.py): a box lost off the table terminates an episode, the time
 limit and a world whose physics blew up truncate it (the last state's value is bootstrapped).
 """
+
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -26,8 +28,14 @@ BACKENDS = ("sim", "twin")
 VIOLATION_KEYS = tuple(f"viol_{name}" for name in CONSTRAINTS)
 
 
-def env_config(task: str = "reach", action_space: str = "jv", dr: str | bool | None = None, seed: int | None = None,
-               overrides: Sequence[str] = (), single: bool = False) -> Config:
+def env_config(
+    task: str = "reach",
+    action_space: str = "jv",
+    dr: str | bool | None = None,
+    seed: int | None = None,
+    overrides: Sequence[str] = (),
+    single: bool = False,
+) -> Config:
     """The pipeline's validated config for these options; `overrides` are the command line's
     (`task.episode_steps=60`, `action_space.velocity_fraction=0.3`, `sim=...`), applied last. A single
     world steps its physics on one thread (there is nothing to split) unless an override says otherwise."""
@@ -107,8 +115,17 @@ class PandaEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task: str = "reach", action_space: str = "jv", dr: str | bool | None = None, seed: int | None = None,
-                 overrides: Sequence[str] = (), backend: str = "sim", constraints: bool = True, config: Config | None = None):
+    def __init__(
+        self,
+        task: str = "reach",
+        action_space: str = "jv",
+        dr: str | bool | None = None,
+        seed: int | None = None,
+        overrides: Sequence[str] = (),
+        backend: str = "sim",
+        constraints: bool = True,
+        config: Config | None = None,
+    ):
         self.config = config if config is not None else env_config(task, action_space, dr, seed, overrides, single=True)
         self.vec = make_vec_env(self.config, 1, backend, constraints)
         self.vec.constraint_violations = ConstraintFlags()  # bit-identical to metrics' for one world, faster
@@ -151,7 +168,13 @@ class PandaEnv(gym.Env):
             info["ee_object_distance"] = float(np.linalg.norm(world.ee[0] - world.obj[0]))
         for name, value in result.reward_terms.items():
             info["reward_" + name] = float(value[0])
-        return result.obs[0].astype(np.float32), float(result.reward[0]), terminated, bool(result.done[0]) and not terminated, info
+        return (
+            result.obs[0].astype(np.float32),
+            float(result.reward[0]),
+            terminated,
+            bool(result.done[0]) and not terminated,
+            info,
+        )
 
     def close(self):
         if self.vec is not None:
@@ -167,9 +190,19 @@ class PandaVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 64, task: str = "reach", action_space: str = "jv", dr: str | bool | None = None,
-                 seed: int | None = None, overrides: Sequence[str] = (), backend: str = "sim", constraints: bool = True,
-                 config: Config | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP):
+    def __init__(
+        self,
+        num_envs: int = 64,
+        task: str = "reach",
+        action_space: str = "jv",
+        dr: str | bool | None = None,
+        seed: int | None = None,
+        overrides: Sequence[str] = (),
+        backend: str = "sim",
+        constraints: bool = True,
+        config: Config | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+    ):
         self.config = config if config is not None else env_config(task, action_space, dr, seed, overrides)
         self.vec = make_vec_env(self.config, int(num_envs), backend, constraints)
         self.num_envs = int(num_envs)
@@ -217,8 +250,15 @@ class PandaVectorEnv(VectorEnv):
             final_obs = obs.astype(np.float32)
             final_info = _with_masks({key: value.copy() for key, value in info.items()})
             obs = np.where(ended[:, None], self.vec.reset(ended), obs)
-            info |= {"final_obs": final_obs, "_final_obs": ended.copy(), "final_info": final_info, "_final_info": ended.copy()}
-        self._autoreset = ended.copy() if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(self.num_envs, bool)
+            info |= {
+                "final_obs": final_obs,
+                "_final_obs": ended.copy(),
+                "final_info": final_info,
+                "_final_info": ended.copy(),
+            }
+        self._autoreset = (
+            ended.copy() if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(self.num_envs, bool)
+        )
         return obs.astype(np.float32), reward, terminated, truncated, _with_masks(info)
 
     def close_extras(self, **kwargs):

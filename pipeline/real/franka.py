@@ -15,6 +15,7 @@ which part does what, and what franky-sim (the tests' robot) does not model.
 
 One robot, one world: n_worlds = 1, task reach only (the robot does not measure a box).
 """
+
 from __future__ import annotations
 
 import collections
@@ -78,11 +79,15 @@ def explain(error: BaseException, robot=None) -> str:
             return f"the robot stopped itself on a reflex{said}: free it, then unlock or recover in Desk (libfranka: {message})"
         return f"the robot aborted the motion{said} (libfranka: {message})"
     if kind == "RealtimeException":
-        return ("this machine has no real-time kernel, which libfranka needs at 1 kHz: install a PREEMPT_RT kernel "
-                f"(docs/real_robot.md); real.franka.realtime=ignore is for simulators only (libfranka: {message})")
+        return (
+            "this machine has no real-time kernel, which libfranka needs at 1 kHz: install a PREEMPT_RT kernel "
+            f"(docs/real_robot.md); real.franka.realtime=ignore is for simulators only (libfranka: {message})"
+        )
     if kind == "IncompatibleVersionException":
-        return ("the robot's system version does not match franky-control's libfranka: franky-control 2 drives an FR3 "
-                f"with a current system image; a Panda needs libfranka 0.9 (docs/real_robot.md) (libfranka: {message})")
+        return (
+            "the robot's system version does not match franky-control's libfranka: franky-control 2 drives an FR3 "
+            f"with a current system image; a Panda needs libfranka 0.9 (docs/real_robot.md) (libfranka: {message})"
+        )
     if kind == "CommandException":
         return f"the robot refused a command: is it in FCI mode, unlocked, with the user stop released? (libfranka: {message})"
     if kind == "TorqueSignalTimeoutException":
@@ -102,10 +107,14 @@ class Limits:
     box_max: np.ndarray
 
     @classmethod
-    def from_config(cls, franka) -> "Limits":
+    def from_config(cls, franka) -> Limits:
         margin = float(franka.joint_margin)
-        return cls(JOINT.q_min + margin, JOINT.q_max - margin, np.asarray(franka.workspace_min, float),
-                   np.asarray(franka.workspace_max, float))
+        return cls(
+            JOINT.q_min + margin,
+            JOINT.q_max - margin,
+            np.asarray(franka.workspace_min, float),
+            np.asarray(franka.workspace_max, float),
+        )
 
     def violation(self, q: np.ndarray, tool: np.ndarray, what: str) -> str | None:
         """None when every row of q (T, 7) and tool positions (T, 3) is inside; else one line naming
@@ -116,13 +125,17 @@ class Limits:
             low, high = q[row] < self.q_min, q[row] > self.q_max
             if low.any() or high.any():
                 j = int(np.flatnonzero(low | high)[0])
-                return (f"{what} (tick {row}) has joint {j + 1} at {q[row, j]:.4f} rad, outside "
-                        f"[{self.q_min[j]:.4f}, {self.q_max[j]:.4f}] (Franka's limits less real.franka.joint_margin)")
+                return (
+                    f"{what} (tick {row}) has joint {j + 1} at {q[row, j]:.4f} rad, outside "
+                    f"[{self.q_min[j]:.4f}, {self.q_max[j]:.4f}] (Franka's limits less real.franka.joint_margin)"
+                )
             out = (tool[row] < self.box_min) | (tool[row] > self.box_max)
             if out.any():
                 a = int(np.flatnonzero(out)[0])
-                return (f"{what} (tick {row}) puts the tool at {'xyz'[a]}={tool[row, a]:.4f} m, outside the workspace box "
-                        f"[{self.box_min[a]}, {self.box_max[a]}] (real.franka.workspace_min/max)")
+                return (
+                    f"{what} (tick {row}) puts the tool at {'xyz'[a]}={tool[row, a]:.4f} m, outside the workspace box "
+                    f"[{self.box_min[a]}, {self.box_max[a]}] (real.franka.workspace_min/max)"
+                )
         return None
 
 
@@ -159,8 +172,15 @@ class _Stream:
         try:
             self.last_tick = time.monotonic()
             with self.lock:
-                self.records.append((np.array(state.q), np.array(state.dq), np.array(state.tau_J),
-                                     np.array(torques.tau_J), self.q_ref.copy()))
+                self.records.append(
+                    (
+                        np.array(state.q),
+                        np.array(state.dq),
+                        np.array(state.tau_J),
+                        np.array(torques.tau_J),
+                        self.q_ref.copy(),
+                    )
+                )
                 if self.last_sent and not self.plan:
                     self.last_sent = False
                     self.done.set()
@@ -179,16 +199,33 @@ class FrankaBackend:
 
     n_worlds = 1
 
-    def __init__(self, franka, model, impedance: JointImpedance, policy_hz: float, constraint_hz: float,
-                 safety: dict, torque_mode: bool, kinematics: PandaKinematics, ask=input, robot=None):
+    def __init__(
+        self,
+        franka,
+        model,
+        impedance: JointImpedance,
+        policy_hz: float,
+        constraint_hz: float,
+        safety: dict,
+        torque_mode: bool,
+        kinematics: PandaKinematics,
+        ask=input,
+        robot=None,
+    ):
         self.cfg, self.model, self.impedance = franka, model, impedance
         self.policy_hz, self.constraint_hz, self.torque_mode = float(policy_hz), float(constraint_hz), torque_mode
         self.kinematics, self.ask = kinematics, ask
         self.limits = Limits.from_config(franka)
         self.dt = 1.0 / CONTROL_HZ
         on = bool(safety["enabled"]) and (bool(safety["low_pass"]) or bool(safety["rate_limit"])) and not torque_mode
-        self.safety = SafetyLayer(float(safety["cutoff_hz"]), self.dt, float(safety["margin"]), enabled=on,
-                                  low_pass=bool(safety["low_pass"]), rate_limit=bool(safety["rate_limit"]))
+        self.safety = SafetyLayer(
+            float(safety["cutoff_hz"]),
+            self.dt,
+            float(safety["margin"]),
+            enabled=on,
+            low_pass=bool(safety["low_pass"]),
+            rate_limit=bool(safety["rate_limit"]),
+        )
         self.targets = JointTargets(1)
         self.controller_tau = np.zeros((1, N_JOINTS))
         self._measured = (np.zeros((1, N_JOINTS)), np.zeros((1, N_JOINTS)))
@@ -212,8 +249,10 @@ class FrankaBackend:
         except Exception as error:  # franky's exceptions: said in plain words, before any motion
             raise UserError(f"real.franka.host={self.cfg.host}: {explain(error)}") from error
         if errors:  # e.g. a reflex of an earlier run: the operator looks at the arm before it moves again
-            raise UserError(f"real.franka.host={self.cfg.host}: the robot reports errors ({'; '.join(errors)}): "
-                            f"free the arm and recover in Desk, then run again")
+            raise UserError(
+                f"real.franka.host={self.cfg.host}: the robot reports errors ({'; '.join(errors)}): "
+                f"free the arm and recover in Desk, then run again"
+            )
         return robot
 
     def _read_state(self) -> None:
@@ -221,7 +260,9 @@ class FrankaBackend:
             state = self.robot.state
             q, dq = np.array(state.q, float), np.array(state.dq, float)
         except Exception as error:
-            raise UserError(f"real.franka.host={self.cfg.host}: reading the robot state failed: {explain(error, self.robot)}") from error
+            raise UserError(
+                f"real.franka.host={self.cfg.host}: reading the robot state failed: {explain(error, self.robot)}"
+            ) from error
         self._measured = (q[None].copy(), dq[None].copy())
 
     def state_report(self) -> dict:
@@ -230,10 +271,16 @@ class FrankaBackend:
         q = self._measured[0]
         tool = self.kinematics(q).position
         state = self.robot.state
-        return {"host": self.cfg.host, "q": q[0].tolist(), "dq": self._measured[1][0].tolist(),
-                "tau_J": np.array(state.tau_J, float).tolist(), "tool_position": tool[0].tolist(),
-                "robot_mode": str(state.robot_mode), "errors": _flag_words(state.current_errors),
-                "check": self.limits.violation(q, tool, "the measured configuration") or "ok"}
+        return {
+            "host": self.cfg.host,
+            "q": q[0].tolist(),
+            "dq": self._measured[1][0].tolist(),
+            "tau_J": np.array(state.tau_J, float).tolist(),
+            "tool_position": tool[0].tolist(),
+            "robot_mode": str(state.robot_mode),
+            "errors": _flag_words(state.current_errors),
+            "check": self.limits.violation(q, tool, "the measured configuration") or "ok",
+        }
 
     # Backend interface -----------------------------------------------------------------------------
     def measured(self):
@@ -251,8 +298,10 @@ class FrankaBackend:
         if problem:
             raise EpisodeAborted(problem)
         if self.cfg.confirm:
-            answer = self.ask(f"Episode {self._episode}: move the robot slowly to the start q = "
-                              f"{np.round(start, 3).tolist()}? Keep the user stop at hand. [y/N] ")
+            answer = self.ask(
+                f"Episode {self._episode}: move the robot slowly to the start q = "
+                f"{np.round(start, 3).tolist()}? Keep the user stop at hand. [y/N] "
+            )
             if str(answer).strip().lower() not in ("y", "yes"):
                 raise EpisodeAborted(f"the operator declined the move to episode {self._episode}'s start")
         self._check_interrupt()
@@ -262,8 +311,9 @@ class FrankaBackend:
             self._await_idle()  # a position motion's loop ends a little after it returns; the torque motion needs it ended
             self._read_state()
             stream = _Stream(franky)
-            motion = franky.JointImpedanceTrackingMotion(stiffness=self.impedance.stiffness, damping=self.impedance.damping,
-                                                         compensate_coriolis=False)
+            motion = franky.JointImpedanceTrackingMotion(
+                stiffness=self.impedance.stiffness, damping=self.impedance.damping, compensate_coriolis=False
+            )
             stream.motion, stream.q_ref = motion, self._measured[0][0].copy()
             motion.register_callback(stream)
             motion.set_reference(franky.JointReference(q=self._measured[0][0]))
@@ -291,7 +341,9 @@ class FrankaBackend:
         windows = clock_windows(self._steps, CONTROL_HZ, self.policy_hz, self.constraint_hz)
         self._steps += 1
         q_ref, dq_ref, tau_ff = self._plan(command, sum(windows))
-        problem = self.limits.violation(q_ref, self.kinematics(q_ref).position, f"the target of policy step {self._steps}")
+        problem = self.limits.violation(
+            q_ref, self.kinematics(q_ref).position, f"the target of policy step {self._steps}"
+        )
         if problem:
             raise EpisodeAborted(problem)  # nothing of this step was sent
         stream = self._stream
@@ -301,15 +353,20 @@ class FrankaBackend:
         q, dq, tau, law, q_d = (np.stack([r[i] for r in records])[None] for i in range(5))
         self._measured = (q[:, -1].copy(), dq[:, -1].copy())
         self.controller_tau = law[:, -1].copy()
-        problem = self.limits.violation(q[0], self.kinematics(q[0]).position, f"the measured state of policy step {self._steps}")
+        problem = self.limits.violation(
+            q[0], self.kinematics(q[0]).position, f"the measured state of policy step {self._steps}"
+        )
         if problem:
             raise EpisodeAborted(problem)
         # Judged on the constraint clock: the recorded ticks (the plan's, and any the robot ran while the
         # policy computed) split into the step's windows.
         per_step = max(1, len(windows) if self.constraint_hz < CONTROL_HZ else q.shape[1])
         counts = [len(part) for part in np.array_split(np.arange(q.shape[1]), per_step) if len(part)]
-        judged = None if len(counts) == q.shape[1] else \
-            Ticks(*metrics.window_means(q, dq, tau, counts), q_d, 1.0 / self.constraint_hz)
+        judged = (
+            None
+            if len(counts) == q.shape[1]
+            else Ticks(*metrics.window_means(q, dq, tau, counts), q_d, 1.0 / self.constraint_hz)
+        )
         return Ticks(q, dq, tau, q_d, self.dt, judged=judged), np.zeros(1, bool)
 
     def _wait(self, stream: _Stream) -> None:
@@ -319,7 +376,9 @@ class FrankaBackend:
             if not self.robot.is_in_control:
                 self._motion_failure("the robot stopped the motion")
             if time.monotonic() - stream.last_tick > float(self.cfg.connection_timeout_s):
-                self._motion_failure(f"lost the connection to the robot: no state for {self.cfg.connection_timeout_s} s")
+                self._motion_failure(
+                    f"lost the connection to the robot: no state for {self.cfg.connection_timeout_s} s"
+                )
         if stream.error is not None:
             raise EpisodeAborted(f"the 1 kHz callback failed: {stream.error!r}") from stream.error
 
@@ -381,11 +440,21 @@ def make_franka_env(cfg, ask=input, robot=None):
     kinematics = PandaKinematics(model)
     franka = cfg.real.franka
     constraint_hz = cfg.sim.physics_hz if franka.constraint_hz is None else franka.constraint_hz
-    backend = FrankaBackend(franka, model, make_impedance(cfg, action_space), cfg.sim.policy_hz, constraint_hz,
-                            {**FRANKA_SAFETY, **dict(franka.safety)},
-                            torque_mode=action_space.mode == "torque", kinematics=kinematics, ask=ask, robot=robot)
-    return PandaVecEnv(make_task(cfg), action_space, backend, kinematics, cfg.task.episode_steps, cfg.seed + 3,
-                       track_constraints=True)
+    backend = FrankaBackend(
+        franka,
+        model,
+        make_impedance(cfg, action_space),
+        cfg.sim.policy_hz,
+        constraint_hz,
+        {**FRANKA_SAFETY, **dict(franka.safety)},
+        torque_mode=action_space.mode == "torque",
+        kinematics=kinematics,
+        ask=ask,
+        robot=robot,
+    )
+    return PandaVecEnv(
+        make_task(cfg), action_space, backend, kinematics, cfg.task.episode_steps, cfg.seed + 3, track_constraints=True
+    )
 
 
 #: The paper's safety layer on the targets, conf/real/twin.yaml's `safety` (real.franka.safety overrides keys).

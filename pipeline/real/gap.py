@@ -8,6 +8,7 @@ another's (e.g. every draw once the link errors are off) is evaluated once (`pla
 says, per factor, the success it costs in the full twin (`sr_removed`: SR without it minus SR of the
 twin) and alone (`sr_alone`: SR of the ideal twin minus SR with only it).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -81,8 +82,14 @@ def budget(summary: dict, scene: str, sr_sim: float | None = None, factors: tupl
     controller, its nominal-model gravity). Success in fractions; positive = the factor costs success.
     `factors`: those of `scene` by default."""
     sr = lambda name: summary[name]["sr"]  # noqa: E731
-    factors = {f.name: {"label": f.label, "sr_removed": _minus(sr(f"without_{f.name}"), sr(TWIN)),
-                        "sr_alone": _minus(sr(IDEAL), sr(f"only_{f.name}"))} for f in factors or factors_for(scene)}
+    factors = {
+        f.name: {
+            "label": f.label,
+            "sr_removed": _minus(sr(f"without_{f.name}"), sr(TWIN)),
+            "sr_alone": _minus(sr(IDEAL), sr(f"only_{f.name}")),
+        }
+        for f in factors or factors_for(scene)
+    }
     return {"factors": factors, "sr_twin_gap": _minus(sr(IDEAL), sr(TWIN)), "sr_ideal_gap": _minus(sr_sim, sr(IDEAL))}
 
 

@@ -14,6 +14,7 @@ variants from that list alone. `real.twin.seeds` draws the link errors several t
 Constraints are judged on the training simulation's controller clock (`constraint_hz`), see
 `clock_windows` and docs/real_robot.md.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -84,7 +85,12 @@ class TwinParams:
         if missing:
             raise ConfigError(f"real.twin.{missing[0]} is missing (conf/real/twin.yaml has every twin parameter)")
         seeds = twin["seeds"]
-        if not (isinstance(seeds, list) and seeds and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == len(seeds)):
+        if not (
+            isinstance(seeds, list)
+            and seeds
+            and all(isinstance(s, int) for s in seeds)
+            and len(set(seeds)) == len(seeds)
+        ):
             raise ConfigError(
                 f"real.twin.seeds={seeds} must be a non-empty list of distinct integers (one twin draw each), e.g. [1234]"
             )
@@ -106,14 +112,14 @@ class TwinParams:
         return cls(**values)
 
     @classmethod
-    def draws(cls, twin: dict) -> list["TwinParams"]:
+    def draws(cls, twin: dict) -> list[TwinParams]:
         """One twin per seed of twin["seeds"]: the same parameters, other draws of the link errors."""
         return [cls.from_config(twin, int(seed)) for seed in twin["seeds"]]
 
     def safety_on(self, torque_mode: bool) -> bool:
         return self.safety_enabled and (self.low_pass or self.rate_limit) and not torque_mode
 
-    def effective(self, scene: str, torque_mode: bool) -> "TwinParams":
+    def effective(self, scene: str, torque_mode: bool) -> TwinParams:
         """These parameters with the ones that cannot matter here normalised: two twins with equal
         effective parameters give the same trajectories (the gap stage evaluates such variants once)."""
         changes = {}
@@ -218,17 +224,29 @@ def clock_windows(step: int, physics_hz: float, policy_hz: float, constraint_hz:
         return [1] * (math.floor((step + 1) * ratio + 1e-9) - math.floor(step * ratio + 1e-9))
     per_step = round(constraint_hz / policy_hz)
     if abs(per_step * policy_hz - constraint_hz) > 1e-9 * constraint_hz:
-        raise ValueError(f"constraint_hz={constraint_hz} must be a multiple of the policy rate {policy_hz} Hz "
-                         f"or at least the physics rate {physics_hz} Hz")
+        raise ValueError(
+            f"constraint_hz={constraint_hz} must be a multiple of the policy rate {policy_hz} Hz "
+            f"or at least the physics rate {physics_hz} Hz"
+        )
     ratio = physics_hz / constraint_hz
     ends = [math.floor((step * per_step + j) * ratio + 1e-9) for j in range(per_step + 1)]
     return [b - a for a, b in zip(ends, ends[1:])]
 
 
 class TwinBackend:
-    def __init__(self, scene: str, n_worlds: int, impedance: JointImpedance, policy_hz: float, params: TwinParams,
-                 sim: JointDynamics, torque_mode: bool, n_threads: int = 1, noise_seed: int = 0,
-                 max_joint_speed: float = 20.0):
+    def __init__(
+        self,
+        scene: str,
+        n_worlds: int,
+        impedance: JointImpedance,
+        policy_hz: float,
+        params: TwinParams,
+        sim: JointDynamics,
+        torque_mode: bool,
+        n_threads: int = 1,
+        noise_seed: int = 0,
+        max_joint_speed: float = 20.0,
+    ):
         self.params, self.n_worlds, self.impedance = params, n_worlds, impedance
         self.model = twin_model(scene, params, sim)
         JointImpedance(np.zeros(N_JOINTS), np.zeros(N_JOINTS)).configure_actuators(self.model)  # plain torque motors
@@ -237,8 +255,14 @@ class TwinBackend:
         self.nq, self.nv = self.model.nq, self.model.nv
         self.max_joint_speed = max_joint_speed
         self.pin_model, self.pin_data = load_pinocchio()  # the controller's nominal model
-        self.safety = SafetyLayer(params.cutoff_hz, self.dt, params.margin, enabled=params.safety_on(torque_mode),
-                                  low_pass=params.low_pass, rate_limit=params.rate_limit)
+        self.safety = SafetyLayer(
+            params.cutoff_hz,
+            self.dt,
+            params.margin,
+            enabled=params.safety_on(torque_mode),
+            low_pass=params.low_pass,
+            rate_limit=params.rate_limit,
+        )
         self.targets = JointTargets(n_worlds)
         self.noise = np.random.default_rng(noise_seed)
         self._datas = [mujoco.MjData(self.model) for _ in range(max(1, n_threads))]
@@ -323,18 +347,31 @@ class TwinBackend:
                 self._pending[-1] = command_tau
             else:
                 applied = command_tau
-            self._pool.rollout(self.models, self._datas, self.state, applied[:, None, :], state=states, sensordata=sensors,
-                               nstep=1, skip_checks=True)
+            self._pool.rollout(
+                self.models,
+                self._datas,
+                self.state,
+                applied[:, None, :],
+                state=states,
+                sensordata=sensors,
+                nstep=1,
+                skip_checks=True,
+            )
             self.state[:] = states[:, 0]
             q_out[:, k], dq_out[:, k] = self.qpos[:, :N_JOINTS], self.qvel[:, :N_JOINTS]
             tau_out[:, k], q_d_out[:, k] = applied, q_target
             self.controller_tau = law
         self._sense()
-        unstable = ~np.all(np.isfinite(self.state), axis=1) | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1)
+        unstable = ~np.all(np.isfinite(self.state), axis=1) | np.any(
+            np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1
+        )
         # Judged on the constraint clock: position at each window's end, mean velocity and torque over it
         # (what the training simulation's semi-implicit step reports for one of its ticks).
-        judged = None if len(windows) == n_ticks else \
-            Ticks(*metrics.window_means(q_out, dq_out, tau_out, windows), q_d_out, 1.0 / self.params.constraint_hz)
+        judged = (
+            None
+            if len(windows) == n_ticks
+            else Ticks(*metrics.window_means(q_out, dq_out, tau_out, windows), q_d_out, 1.0 / self.params.constraint_hz)
+        )
         return Ticks(q_out, dq_out, tau_out, q_d_out, self.dt, judged=judged), unstable
 
     def close(self) -> None:

@@ -7,10 +7,11 @@ writes `table.md`, `table.tex`, `table.csv`, `claims.md`, `runs.csv`, `gap.md`, 
 budget per twin factor) and `figures/*.png` into the output folder. Modules: `collect` (run folders -> tables), `tables`, `figures`,
 `claims`. Partial studies work: whatever is missing is listed in the outputs, never fatal.
 """
+
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 from pipeline.report import claims, collect, figures, tables
 
@@ -27,8 +28,11 @@ def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
     study = collect.collect(runs_roots)
     robustness_roots = [robustness_roots] if isinstance(robustness_roots, (str, Path)) else list(robustness_roots)
     # The sweep varies the velocity limit, so each (space, limit) pair is its own group of seeds.
-    sweep = collect.collect(robustness_roots, by=("task", "action_space", "velocity_fraction")) \
-        if robustness_roots else None
+    sweep = (
+        collect.collect(robustness_roots, by=("task", "action_space", "velocity_fraction"))
+        if robustness_roots
+        else None
+    )
 
     paper = tables.load_paper_table()
     table = tables.build_table(study.runs, paper, draws=study.draws)
@@ -38,7 +42,8 @@ def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
     paths |= tables.write_gap(gap, out_dir)
 
     figure_paths, figure_notes = figures.write_figures(
-        study.runs, study.curves, sweep.runs if sweep else None, out_dir, gap=gap)
+        study.runs, study.curves, sweep.runs if sweep else None, out_dir, gap=gap
+    )
 
     ours = claims.evaluate_claims(study.runs, sweep.runs if sweep else None)
     on_paper = claims.evaluate_claims(claims.paper_as_runs(paper))

@@ -14,13 +14,14 @@ Conventions shared by the rules:
 - a claim about both tasks must hold in every task that has the data; the note says which did;
 - SR and ECV are fractions here (the table shows percent).
 """
+
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -31,7 +32,6 @@ from pipeline.report.tables import COLUMNS
 
 SUPPORTED, NOT_SUPPORTED, INSUFFICIENT = "supported", "not supported", "insufficient data"
 ERROR = "error"
-
 
 
 def delta_families() -> tuple[str, ...]:
@@ -81,16 +81,20 @@ def claim(id: str, section: str, statement: str, rule: str, data: str = "runs"):
 
     The registered function accepts a bare runs table too (see `_prepared`).
     """
+
     def register(check):
         @functools.wraps(check)
         def checked(runs: pd.DataFrame) -> Verdict:
             return check(_prepared(runs))
+
         CLAIMS.append(Claim(id, section, statement, rule, checked, data))
         return checked
+
     return register
 
 
 # --- shared helpers ---------------------------------------------------------------------------
+
 
 def _prepared(runs: pd.DataFrame) -> pd.DataFrame:
     """Accept a bare runs table: add space descriptors and treat every run as evaluated if unmarked."""
@@ -166,10 +170,15 @@ def _per_task(runs: pd.DataFrame, decide, tasks: tuple = ()) -> Verdict:
             undecided.append(task)
         else:
             outcomes[task] = bool(held)
-    note = "; ".join(filter(None, [
-        f"decided on {', '.join(outcomes)}" if outcomes else "",
-        f"no data for {', '.join(undecided)}" if undecided else "",
-    ]))
+    note = "; ".join(
+        filter(
+            None,
+            [
+                f"decided on {', '.join(outcomes)}" if outcomes else "",
+                f"no data for {', '.join(undecided)}" if undecided else "",
+            ],
+        )
+    )
     if not outcomes:
         return Verdict(INSUFFICIENT, numbers, note)
     return Verdict(SUPPORTED if all(outcomes.values()) else NOT_SUPPORTED, numbers, note)
@@ -185,8 +194,9 @@ def _majority(outcomes: dict[str, bool], numbers: dict) -> Verdict:
     return Verdict(SUPPORTED if held * 2 > len(outcomes) else NOT_SUPPORTED, numbers, note)
 
 
-def _variant_pairs(runs: pd.DataFrame, metric: str, first: str, second: str, better: str,
-                   evaluated: bool = True) -> Verdict:
+def _variant_pairs(
+    runs: pd.DataFrame, metric: str, first: str, second: str, better: str, evaluated: bool = True
+) -> Verdict:
     """Per (task, family): does variant `first` beat `second` on `metric` ('lower' or 'higher')?"""
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
@@ -201,32 +211,39 @@ def _variant_pairs(runs: pd.DataFrame, metric: str, first: str, second: str, bet
     return _majority(outcomes, numbers)
 
 
-def _family_extreme(runs: pd.DataFrame, metric: str, family: str, lowest: bool,
-                    evaluated: bool = True, tasks: tuple = ()) -> Verdict:
+def _family_extreme(
+    runs: pd.DataFrame, metric: str, family: str, lowest: bool, evaluated: bool = True, tasks: tuple = ()
+) -> Verdict:
     """Per task: is `family`'s average the lowest (or highest) of all family averages?"""
+
     def decide(task):
         families = group_values(space_values(runs, metric, task, evaluated), "family")
         if family not in families or len(families) < 2:
             return None, {f"family {f.upper()}": v for f, v in families.items()}
         target = families.min() if lowest else families.max()
         return families[family] == target, {f"family {f.upper()}": v for f, v in families.items()}
+
     return _per_task(runs, decide, tasks)
 
 
-def _space_extreme(runs: pd.DataFrame, metric: str, space: str, highest: bool,
-                   evaluated: bool = True, tasks: tuple = ()) -> Verdict:
+def _space_extreme(
+    runs: pd.DataFrame, metric: str, space: str, highest: bool, evaluated: bool = True, tasks: tuple = ()
+) -> Verdict:
     """Per task: is `space` the highest (or lowest) of all spaces on `metric`? Ties count."""
+
     def decide(task):
         values = space_values(runs, metric, task, evaluated)
         if space not in values or len(values) < 2:
             return None, _labelled(values)
         target = values.max() if highest else values.min()
         return values[space] == target, _labelled(values)
+
     return _per_task(runs, decide, tasks)
 
 
 def _order_gap(runs: pd.DataFrame, metric: str, higher: str, evaluated: bool = True, tasks: tuple = ()) -> Verdict:
     """Per task: velocity spaces on average `higher` ('velocity' or 'position') on `metric`."""
+
     def decide(task):
         orders = group_values(space_values(runs, metric, task, evaluated), "order", ("position", "velocity"))
         found = {f"{o} spaces": v for o, v in orders.items()}
@@ -234,6 +251,7 @@ def _order_gap(runs: pd.DataFrame, metric: str, higher: str, evaluated: bool = T
             return None, found
         lower = "position" if higher == "velocity" else "velocity"
         return orders[higher] > orders[lower], found
+
     return _per_task(runs, decide, tasks)
 
 
@@ -256,11 +274,14 @@ def _nte_metric(runs: pd.DataFrame, task: str) -> str:
 SIM = "Results: exploration and training in simulation"
 
 
-@claim("reach_joint_cartesian_alike", SIM,
-       "In the reaching task, joint and Cartesian action spaces behave almost identically.",
-       "Reach: |mean ER-AUC of Cartesian spaces - mean ER-AUC of joint spaces (JP/JV families)| "
-       f"<= {ALIKE_SHARE} x the range of per-space ER-AUC over all reach spaces (ER-AUC = mean ER "
-       "over training frames); needs 2+ spaces on each side.")
+@claim(
+    "reach_joint_cartesian_alike",
+    SIM,
+    "In the reaching task, joint and Cartesian action spaces behave almost identically.",
+    "Reach: |mean ER-AUC of Cartesian spaces - mean ER-AUC of joint spaces (JP/JV families)| "
+    f"<= {ALIKE_SHARE} x the range of per-space ER-AUC over all reach spaces (ER-AUC = mean ER "
+    "over training frames); needs 2+ spaces on each side.",
+)
 def reach_joint_cartesian_alike(runs):
     def decide(task):
         values = space_values(runs, "er_auc", task, evaluated=False)
@@ -273,14 +294,17 @@ def reach_joint_cartesian_alike(runs):
         gap, spread = abs(sides["cartesian"] - sides["joint"]), values.max() - values.min()
         found.update({"gap": gap, "range over spaces": spread})
         return gap <= ALIKE_SHARE * spread, found
+
     return _per_task(runs, decide, ("reach",))
 
 
-@claim("push_cartesian_sample_efficient", SIM,
-       "In the pushing task, Cartesian action spaces have an advantage in sample efficiency and "
-       "maximum reached reward.",
-       "Push: mean ER-AUC of Cartesian spaces > that of joint spaces (JP/JV families), and the same "
-       "for the maximum ER reached during training.")
+@claim(
+    "push_cartesian_sample_efficient",
+    SIM,
+    "In the pushing task, Cartesian action spaces have an advantage in sample efficiency and maximum reached reward.",
+    "Push: mean ER-AUC of Cartesian spaces > that of joint spaces (JP/JV families), and the same "
+    "for the maximum ER reached during training.",
+)
 def push_cartesian_sample_efficient(runs):
     def decide(task):
         found, held = {}, True
@@ -291,14 +315,18 @@ def push_cartesian_sample_efficient(runs):
                 return None, found
             held &= sides["cartesian"] > sides["joint"]
         return held, found
+
     return _per_task(runs, decide, ("push",))
 
 
-@claim("jv_best_joint_in_sim", SIM,
-       "Among joint action spaces, joint velocity and its derivatives learn best in both tasks "
-       "(better sample efficiency, higher reward).",
-       "Per task: the JV family's mean ER-AUC and mean final ER both exceed those of the JP family "
-       "and of JT (whichever are present).")
+@claim(
+    "jv_best_joint_in_sim",
+    SIM,
+    "Among joint action spaces, joint velocity and its derivatives learn best in both tasks "
+    "(better sample efficiency, higher reward).",
+    "Per task: the JV family's mean ER-AUC and mean final ER both exceed those of the JP family "
+    "and of JT (whichever are present).",
+)
 def jv_best_joint_in_sim(runs):
     def decide(task):
         found, held = {}, True
@@ -309,20 +337,27 @@ def jv_best_joint_in_sim(runs):
                 return None, found
             held &= families["jv"] > families.drop("jv").max()
         return held, found
+
     return _per_task(runs, decide)
 
 
-@claim("jp_high_reach_low_push", SIM,
-       "JP reaches the highest reward in reaching but struggles massively in pushing.",
-       "Reach: JP's mean final ER is the highest among joint spaces (JP/JV families, JT); push: JP's "
-       "mean final ER is below the median of the joint spaces. Needs both tasks.")
+@claim(
+    "jp_high_reach_low_push",
+    SIM,
+    "JP reaches the highest reward in reaching but struggles massively in pushing.",
+    "Reach: JP's mean final ER is the highest among joint spaces (JP/JV families, JT); push: JP's "
+    "mean final ER is below the median of the joint spaces. Needs both tasks.",
+)
 def jp_high_reach_low_push(runs):
     def joint(task):
         values = space_values(runs, "er_final", task, evaluated=False)
         return values[[describe_space(s)["domain"] == "joint" for s in values.index]]
+
     reach, push = joint("reach"), joint("push")
-    numbers = {**{f"reach: {k}": v for k, v in _labelled(reach).items()},
-               **{f"push: {k}": v for k, v in _labelled(push).items()}}
+    numbers = {
+        **{f"reach: {k}": v for k, v in _labelled(reach).items()},
+        **{f"push: {k}": v for k, v in _labelled(push).items()},
+    }
     if "jp" not in reach or "jp" not in push or len(reach) < 2 or len(push) < 3:
         return Verdict(INSUFFICIENT, numbers, "needs JP and other joint spaces in both tasks")
     held = reach["jp"] == reach.max() and push["jp"] < push.median()
@@ -330,9 +365,12 @@ def jp_high_reach_low_push(runs):
     return Verdict(SUPPORTED if held else NOT_SUPPORTED, numbers)
 
 
-@claim("cartesian_velocity_beats_position_in_sim", SIM,
-       "For Cartesian action spaces, velocity spaces perform better in sample efficiency and final reward.",
-       "Per task: the CV family's mean ER-AUC and mean final ER both exceed the CP family's.")
+@claim(
+    "cartesian_velocity_beats_position_in_sim",
+    SIM,
+    "For Cartesian action spaces, velocity spaces perform better in sample efficiency and final reward.",
+    "Per task: the CV family's mean ER-AUC and mean final ER both exceed the CP family's.",
+)
 def cartesian_velocity_beats_position_in_sim(runs):
     def decide(task):
         found, held = {}, True
@@ -343,40 +381,54 @@ def cartesian_velocity_beats_position_in_sim(runs):
                 return None, found
             held &= families["cv"] > families["cp"]
         return held, found
+
     return _per_task(runs, decide)
 
 
-@claim("velocity_more_sample_efficient", "Conclusion",
-       "Action spaces that control a higher-order derivative have an exploration advantage.",
-       "Per task: the mean ER-AUC of velocity spaces (JV/CV families) > that of position spaces (JP/CP families).")
+@claim(
+    "velocity_more_sample_efficient",
+    "Conclusion",
+    "Action spaces that control a higher-order derivative have an exploration advantage.",
+    "Per task: the mean ER-AUC of velocity spaces (JV/CV families) > that of position spaces (JP/CP families).",
+)
 def velocity_more_sample_efficient(runs):
     return _order_gap(runs, "er_auc", "velocity", evaluated=False)
 
 
-@claim("jt_fastest_reach", SIM,
-       "The joint torque action space is the fastest one to converge in the reaching task.",
-       "Reach: JT's mean frames-to-converge (first frame at which a run's ER covers 90% of its rise "
-       "from the first to the best value) is the lowest of all spaces.")
+@claim(
+    "jt_fastest_reach",
+    SIM,
+    "The joint torque action space is the fastest one to converge in the reaching task.",
+    "Reach: JT's mean frames-to-converge (first frame at which a run's ER covers 90% of its rise "
+    "from the first to the best value) is the lowest of all spaces.",
+)
 def jt_fastest_reach(runs):
     return _space_extreme(runs, "frames_to_converge", "jt", highest=False, evaluated=False, tasks=("reach",))
 
 
-@claim("jt_fails_push", SIM,
-       "Joint torque fails to solve the pushing task reliably within the same data budget.",
-       f"Push: JT's mean simulated SR (evaluated policies) is below {MAX_SR_UNRELIABLE} and the lowest of all spaces.")
+@claim(
+    "jt_fails_push",
+    SIM,
+    "Joint torque fails to solve the pushing task reliably within the same data budget.",
+    f"Push: JT's mean simulated SR (evaluated policies) is below {MAX_SR_UNRELIABLE} and the lowest of all spaces.",
+)
 def jt_fails_push(runs):
     def decide(task):
         values = space_values(runs, "sr_sim", task)
         if "jt" not in values or len(values) < 2:
             return None, _labelled(values)
         return values["jt"] < MAX_SR_UNRELIABLE and values["jt"] == values.min(), _labelled(values)
+
     return _per_task(runs, decide, ("push",))
 
 
-@claim("mi_delta_worst_in_sim", SIM,
-       "Multi-step integration delta action spaces consistently perform the worst in simulation.",
-       "Per (task, family) with base, OIΔ and MIΔ present: MIΔ has the lowest mean ER-AUC of the three; "
-       "supported when that holds in more than half of those cases.")
+@claim(
+    "mi_delta_worst_in_sim",
+    SIM,
+    "Multi-step integration delta action spaces consistently perform the worst in simulation.",
+    "Per (task, family) with base, OIΔ and MIΔ present: MIΔ has the lowest mean ER-AUC of the three; "
+    "supported when that holds in more than half of those cases.",
+)
 def mi_delta_worst_in_sim(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
@@ -392,15 +444,17 @@ def mi_delta_worst_in_sim(runs):
 
 def _mean_rank(runs: pd.DataFrame, metric: str) -> pd.Series:
     """Per space, its rank by `metric` (1 = highest) averaged over the tasks it was run in."""
-    ranks = [space_values(runs, metric, t, evaluated=False).rank(ascending=False, method="min")
-             for t in _tasks(runs)]
+    ranks = [space_values(runs, metric, t, evaluated=False).rank(ascending=False, method="min") for t in _tasks(runs)]
     ranks = [r for r in ranks if len(r) >= 2]
     return pd.concat(ranks, axis=1).mean(axis=1) if ranks else pd.Series(dtype=float)
 
 
-@claim("cv_best_in_sim", SIM,
-       "Cartesian velocity (CV) is the best-performing action space in simulation.",
-       "Rank spaces by mean final ER per task (1 = highest), average the ranks over tasks: CV has the best average rank.")
+@claim(
+    "cv_best_in_sim",
+    SIM,
+    "Cartesian velocity (CV) is the best-performing action space in simulation.",
+    "Rank spaces by mean final ER per task (1 = highest), average the ranks over tasks: CV has the best average rank.",
+)
 def cv_best_in_sim(runs):
     ranks = _mean_rank(runs, "er_final")
     if "cv" not in ranks:
@@ -408,9 +462,12 @@ def cv_best_in_sim(runs):
     return Verdict(SUPPORTED if ranks["cv"] == ranks.min() else NOT_SUPPORTED, _labelled(ranks), "mean rank, 1 = best")
 
 
-@claim("mi_delta_jp_worst_in_sim", SIM,
-       "The worst action space in simulation is the multi-step-integration joint position space (MIΔJP).",
-       "Rank spaces by mean final ER per task (1 = highest), average over tasks: MIΔJP has the worst average rank.")
+@claim(
+    "mi_delta_jp_worst_in_sim",
+    SIM,
+    "The worst action space in simulation is the multi-step-integration joint position space (MIΔJP).",
+    "Rank spaces by mean final ER per task (1 = highest), average over tasks: MIΔJP has the worst average rank.",
+)
 def mi_delta_jp_worst_in_sim(runs):
     ranks = _mean_rank(runs, "er_final")
     if "mi_delta_jp" not in ranks:
@@ -424,23 +481,32 @@ def mi_delta_jp_worst_in_sim(runs):
 EMERGING = "Results: emerging properties"
 
 
-@claim("jv_lowest_ecv", EMERGING,
-       "JV and its derivatives (OIΔJV, MIΔJV) have on average the lowest ECV in both tasks.",
-       "Per task: the JV family's mean ECV (simulated, as in the table) is the lowest of the family means (JP, JV, JT, CP, CV).")
+@claim(
+    "jv_lowest_ecv",
+    EMERGING,
+    "JV and its derivatives (OIΔJV, MIΔJV) have on average the lowest ECV in both tasks.",
+    "Per task: the JV family's mean ECV (simulated, as in the table) is the lowest of the family means (JP, JV, JT, CP, CV).",
+)
 def jv_lowest_ecv(runs):
     return _family_extreme(runs, "ecv_sim", "jv", lowest=True)
 
 
-@claim("jp_highest_ecv", EMERGING,
-       "Nominal JP results in the highest possible ECV.",
-       "Per task: JP's mean ECV is at least every other space's.")
+@claim(
+    "jp_highest_ecv",
+    EMERGING,
+    "Nominal JP results in the highest possible ECV.",
+    "Per task: JP's mean ECV is at least every other space's.",
+)
 def jp_highest_ecv(runs):
     return _space_extreme(runs, "ecv_sim", "jp", highest=True)
 
 
-@claim("mi_delta_jp_lowest_ecv", EMERGING,
-       "MIΔJP seems to have the lowest ECV.",
-       "Per task: MIΔJP's mean ECV is at most every other space's.")
+@claim(
+    "mi_delta_jp_lowest_ecv",
+    EMERGING,
+    "MIΔJP seems to have the lowest ECV.",
+    "Per task: MIΔJP's mean ECV is at most every other space's.",
+)
 def mi_delta_jp_lowest_ecv(runs):
     return _space_extreme(runs, "ecv_sim", "mi_delta_jp", highest=False)
 
@@ -450,10 +516,13 @@ def mi_delta_jp_lowest_ecv(runs):
 GAP = "Results: the sim-to-real gap"
 
 
-@claim("ote_varies_across_spaces", GAP,
-       "The OTE varies tremendously from one action space to another: the action space contributes to the sim-to-real gap.",
-       f"Per task with OTE: the largest space-mean OTE is >= {MIN_OTE_RATIO:g}x the smallest, and the range "
-       "of space means exceeds twice the average within-space std (where spaces have 2+ policies); needs 3+ spaces.")
+@claim(
+    "ote_varies_across_spaces",
+    GAP,
+    "The OTE varies tremendously from one action space to another: the action space contributes to the sim-to-real gap.",
+    f"Per task with OTE: the largest space-mean OTE is >= {MIN_OTE_RATIO:g}x the smallest, and the range "
+    "of space means exceeds twice the average within-space std (where spaces have 2+ policies); needs 3+ spaces.",
+)
 def ote_varies_across_spaces(runs):
     def decide(task):
         values = space_values(runs, "ote_rad", task)
@@ -465,38 +534,52 @@ def ote_varies_across_spaces(runs):
         ratio = values.max() / values.min() if values.min() > 0 else (math.inf if values.max() > 0 else 1.0)
         found = {"max/min": ratio, "range": spread, "mean within-space std": within}
         return ratio >= MIN_OTE_RATIO and (math.isnan(within) or spread > 2 * within), found
+
     return _per_task(runs, decide)
 
 
-@claim("jt_highest_ote", GAP,
-       "JT exhibits the highest OTE.",
-       "Per task with OTE: JT's mean OTE is the highest of all spaces.")
+@claim(
+    "jt_highest_ote",
+    GAP,
+    "JT exhibits the highest OTE.",
+    "Per task with OTE: JT's mean OTE is the highest of all spaces.",
+)
 def jt_highest_ote(runs):
     return _space_extreme(runs, "ote_rad", "jt", highest=True)
 
 
-@claim("cartesian_higher_ote", GAP,
-       "Cartesian action spaces have a higher OTE on average than joint action spaces.",
-       "Per task with OTE: the mean OTE of Cartesian spaces (CP/CV families) > that of joint spaces (JP/JV families).")
+@claim(
+    "cartesian_higher_ote",
+    GAP,
+    "Cartesian action spaces have a higher OTE on average than joint action spaces.",
+    "Per task with OTE: the mean OTE of Cartesian spaces (CP/CV families) > that of joint spaces (JP/JV families).",
+)
 def cartesian_higher_ote(runs):
     def decide(task):
         sides = group_values(_position_velocity(space_values(runs, "ote_rad", task)), "domain")
         found = {f"{d} OTE": v for d, v in sides.items()}
         return (sides["cartesian"] > sides["joint"] if len(sides) == 2 else None), found
+
     return _per_task(runs, decide)
 
 
-@claim("mi_lower_ote_than_oi", GAP,
-       "Comparing OIΔ and MIΔ action spaces, the latter consistently have a smaller OTE.",
-       "Per (task, family) with both: MIΔ's mean OTE < OIΔ's; supported when that holds in more than half.")
+@claim(
+    "mi_lower_ote_than_oi",
+    GAP,
+    "Comparing OIΔ and MIΔ action spaces, the latter consistently have a smaller OTE.",
+    "Per (task, family) with both: MIΔ's mean OTE < OIΔ's; supported when that holds in more than half.",
+)
 def mi_lower_ote_than_oi(runs):
     return _variant_pairs(runs, "ote_rad", "mi", "oi", better="lower")
 
 
-@claim("mi_ote_below_base", GAP,
-       "The OTE of MIΔ spaces is even smaller than that of the corresponding base action spaces.",
-       "Per (task, family) with both: MIΔ's mean OTE <= the base space's (ties count: the paper's "
-       "JV rows are equal at print precision); supported when that holds in more than half.")
+@claim(
+    "mi_ote_below_base",
+    GAP,
+    "The OTE of MIΔ spaces is even smaller than that of the corresponding base action spaces.",
+    "Per (task, family) with both: MIΔ's mean OTE <= the base space's (ties count: the paper's "
+    "JV rows are equal at print precision); supported when that holds in more than half.",
+)
 def mi_ote_below_base(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
@@ -515,10 +598,13 @@ def mi_ote_below_base(runs):
 TRANSFER = "Results: characteristics good for sim-to-real transfer"
 
 
-@claim("sim_sr_does_not_predict_real", TRANSFER,
-       "The success rate in simulation is not directly reflected in the real world (the orderings differ).",
-       f"Per task: Kendall's tau-b between the space-mean simulated and real SR orderings is below "
-       f"{MAX_ORDER_AGREEMENT} (0 when simulated SR ties everywhere); needs {MIN_SPACES_FOR_ORDER}+ spaces with both.")
+@claim(
+    "sim_sr_does_not_predict_real",
+    TRANSFER,
+    "The success rate in simulation is not directly reflected in the real world (the orderings differ).",
+    f"Per task: Kendall's tau-b between the space-mean simulated and real SR orderings is below "
+    f"{MAX_ORDER_AGREEMENT} (0 when simulated SR ties everywhere); needs {MIN_SPACES_FOR_ORDER}+ spaces with both.",
+)
 def sim_sr_does_not_predict_real(runs):
     def decide(task):
         sim, real = space_values(runs, "sr_sim", task), space_values(runs, "sr_real", task)
@@ -527,23 +613,31 @@ def sim_sr_does_not_predict_real(runs):
             return None, {"spaces with both": len(both)}
         tau = _kendall_tau_b(sim[both], real[both])
         return tau < MAX_ORDER_AGREEMENT, {"kendall tau-b": tau, "spaces": len(both)}
+
     return _per_task(runs, decide)
 
 
-@claim("velocity_keeps_sr", TRANSFER,
-       "Velocity-based action spaces tend to keep a high success rate when transferred; position-based ones do not.",
-       "Per task: the mean retention (real SR / sim SR per space) of velocity spaces > that of position spaces.")
+@claim(
+    "velocity_keeps_sr",
+    TRANSFER,
+    "Velocity-based action spaces tend to keep a high success rate when transferred; position-based ones do not.",
+    "Per task: the mean retention (real SR / sim SR per space) of velocity spaces > that of position spaces.",
+)
 def velocity_keeps_sr(runs):
     def decide(task):
         orders = group_values(_retention(runs, task), "order", ("position", "velocity"))
         found = {f"{o} retention": v for o, v in orders.items()}
         return (orders["velocity"] > orders["position"] if len(orders) == 2 else None), found
+
     return _per_task(runs, decide)
 
 
-@claim("jp_loses_sr", TRANSFER,
-       "JP loses almost all of its performance when transferred, in both tasks.",
-       f"Per task: JP's retention (real SR / sim SR) is <= {MAX_RETENTION_LOST} and the lowest of all spaces.")
+@claim(
+    "jp_loses_sr",
+    TRANSFER,
+    "JP loses almost all of its performance when transferred, in both tasks.",
+    f"Per task: JP's retention (real SR / sim SR) is <= {MAX_RETENTION_LOST} and the lowest of all spaces.",
+)
 def jp_loses_sr(runs):
     def decide(task):
         retention = _retention(runs, task)
@@ -551,20 +645,27 @@ def jp_loses_sr(runs):
             return None, _labelled(retention)
         held = retention["jp"] <= MAX_RETENTION_LOST and retention["jp"] == retention.min()
         return held, _labelled(retention)
+
     return _per_task(runs, decide)
 
 
-@claim("velocity_more_accurate", TRANSFER,
-       "Velocity-based action spaces are on average more accurate in fulfilling the task (ACC).",
-       "Per task: the mean real ACC (cm) of velocity spaces < that of position spaces.")
+@claim(
+    "velocity_more_accurate",
+    TRANSFER,
+    "Velocity-based action spaces are on average more accurate in fulfilling the task (ACC).",
+    "Per task: the mean real ACC (cm) of velocity spaces < that of position spaces.",
+)
 def velocity_more_accurate(runs):
     return _order_gap(runs, "acc_real_cm", "position")
 
 
-@claim("delta_transfers_better", TRANSFER,
-       "Delta action spaces transfer better than their corresponding base spaces.",
-       "Per (task, family, OIΔ or MIΔ) with both: the delta space's mean real SR > the base space's; "
-       "supported when that holds in more than half of the pairs.")
+@claim(
+    "delta_transfers_better",
+    TRANSFER,
+    "Delta action spaces transfer better than their corresponding base spaces.",
+    "Per (task, family, OIΔ or MIΔ) with both: the delta space's mean real SR > the base space's; "
+    "supported when that holds in more than half of the pairs.",
+)
 def delta_transfers_better(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
@@ -579,16 +680,22 @@ def delta_transfers_better(runs):
     return _majority(outcomes, numbers)
 
 
-@claim("higher_order_transfers_better", "Results: summary",
-       "An action space that controls a higher-order derivative transfers better.",
-       "Per task: the mean real SR of velocity spaces (JV/CV families) > that of position spaces (JP/CP families).")
+@claim(
+    "higher_order_transfers_better",
+    "Results: summary",
+    "An action space that controls a higher-order derivative transfers better.",
+    "Per task: the mean real SR of velocity spaces (JV/CV families) > that of position spaces (JP/CP families).",
+)
 def higher_order_transfers_better(runs):
     return _order_gap(runs, "sr_real", "velocity")
 
 
-@claim("jv_over_cv_and_cp_over_jp", TRANSFER,
-       "Joint velocity spaces transfer better than Cartesian velocity ones, while the opposite is true for position-based spaces.",
-       "Per task: the JV family's mean real SR > the CV family's, and the CP family's > the JP family's.")
+@claim(
+    "jv_over_cv_and_cp_over_jp",
+    TRANSFER,
+    "Joint velocity spaces transfer better than Cartesian velocity ones, while the opposite is true for position-based spaces.",
+    "Per task: the JV family's mean real SR > the CV family's, and the CP family's > the JP family's.",
+)
 def jv_over_cv_and_cp_over_jp(runs):
     def decide(task):
         named = ("jp", "jv", "cp", "cv")  # the four families the claim compares
@@ -597,13 +704,17 @@ def jv_over_cv_and_cp_over_jp(runs):
         if not all(f in families for f in named):
             return None, found
         return families["jv"] > families["cv"] and families["cp"] > families["jp"], found
+
     return _per_task(runs, decide)
 
 
-@claim("low_nte_transfers_better", "Results: summary",
-       "An action space which yields or naturally limits the tracking error transfers better.",
-       f"Per task: the Spearman rank correlation between space-mean NTE (real where measured, else sim) "
-       f"and real SR is <= {MAX_NTE_SR_CORRELATION}; needs {MIN_SPACES_FOR_ORDER}+ spaces with both.")
+@claim(
+    "low_nte_transfers_better",
+    "Results: summary",
+    "An action space which yields or naturally limits the tracking error transfers better.",
+    f"Per task: the Spearman rank correlation between space-mean NTE (real where measured, else sim) "
+    f"and real SR is <= {MAX_NTE_SR_CORRELATION}; needs {MIN_SPACES_FOR_ORDER}+ spaces with both.",
+)
 def low_nte_transfers_better(runs):
     def decide(task):
         nte_key = _nte_metric(runs, task)
@@ -613,13 +724,17 @@ def low_nte_transfers_better(runs):
             return None, {"spaces with both": len(both)}
         rho = _spearman(nte[both], real[both])
         return rho <= MAX_NTE_SR_CORRELATION, {f"spearman({nte_key}, sr_real)": rho, "spaces": len(both)}
+
     return _per_task(runs, decide)
 
 
-@claim("oi_lower_nte_than_mi", TRANSFER,
-       "OIΔ action spaces naturally lead to a lower tracking error than MIΔ ones.",
-       "Per (task, family) with both: OIΔ's mean NTE (real where measured, else sim) < MIΔ's; "
-       "supported when that holds in more than half.")
+@claim(
+    "oi_lower_nte_than_mi",
+    TRANSFER,
+    "OIΔ action spaces naturally lead to a lower tracking error than MIΔ ones.",
+    "Per (task, family) with both: OIΔ's mean NTE (real where measured, else sim) < MIΔ's; "
+    "supported when that holds in more than half.",
+)
 def oi_lower_nte_than_mi(runs):
     outcomes, numbers = {}, {}
     for task in _tasks(runs):
@@ -634,16 +749,22 @@ def oi_lower_nte_than_mi(runs):
     return _majority(outcomes, numbers)
 
 
-@claim("jv_best_transfer", "Results: best action space; Conclusion",
-       "Joint velocity action spaces show the best sim-to-real transfer.",
-       "Per task: the JV family's mean real SR is the highest of the family means (JP, JV, JT, CP, CV).")
+@claim(
+    "jv_best_transfer",
+    "Results: best action space; Conclusion",
+    "Joint velocity action spaces show the best sim-to-real transfer.",
+    "Per task: the JV family's mean real SR is the highest of the family means (JP, JV, JT, CP, CV).",
+)
 def jv_best_transfer(runs):
     return _family_extreme(runs, "sr_real", "jv", lowest=False)
 
 
-@claim("jv_lowest_ote_acc_ecv", "Results: best action space",
-       "Joint velocity action spaces have on average the lowest OTE, ACC and ECV.",
-       "Per task: the JV family's mean is the lowest family mean for each of OTE (where measured), real ACC and ECV.")
+@claim(
+    "jv_lowest_ote_acc_ecv",
+    "Results: best action space",
+    "Joint velocity action spaces have on average the lowest OTE, ACC and ECV.",
+    "Per task: the JV family's mean is the lowest family mean for each of OTE (where measured), real ACC and ECV.",
+)
 def jv_lowest_ote_acc_ecv(runs):
     def decide(task):
         found, held, checked = {}, True, 0
@@ -655,6 +776,7 @@ def jv_lowest_ote_acc_ecv(runs):
             held &= families["jv"] == families.min()
             checked += 1
         return (held if checked else None), found
+
     return _per_task(runs, decide)
 
 
@@ -665,34 +787,45 @@ ROBUST = "Results: robustness of delta spaces (figure fig:OIMIrobustness)"
 
 def _sweep(runs: pd.DataFrame, metric: str, task: str) -> pd.DataFrame:
     """Mean of `metric` per velocity fraction (rows) for OIΔJV and MIΔJV (columns), shared fractions only."""
-    rows = runs[(runs["task"] == task) & runs["evaluated"]
-                & runs["action_space"].isin(["oi_delta_jv", "mi_delta_jv"])]
+    rows = runs[(runs["task"] == task) & runs["evaluated"] & runs["action_space"].isin(["oi_delta_jv", "mi_delta_jv"])]
     if metric not in rows.columns or rows.empty:
         return pd.DataFrame()
     table = rows.groupby(["velocity_fraction", "action_space"])[metric].mean().unstack()
     return table.dropna() if {"oi_delta_jv", "mi_delta_jv"} <= set(table.columns) else pd.DataFrame()
 
 
-@claim("oi_delta_jv_more_robust", ROBUST,
-       "When varying the velocity limit, OIΔJV is less sensitive to the chosen value than MIΔJV.",
-       "Per task in the sweep: over the velocity fractions both were run at (2+ needed), the range "
-       "(max - min) of OIΔJV's mean real SR < MIΔJV's.", data="robustness")
+@claim(
+    "oi_delta_jv_more_robust",
+    ROBUST,
+    "When varying the velocity limit, OIΔJV is less sensitive to the chosen value than MIΔJV.",
+    "Per task in the sweep: over the velocity fractions both were run at (2+ needed), the range "
+    "(max - min) of OIΔJV's mean real SR < MIΔJV's.",
+    data="robustness",
+)
 def oi_delta_jv_more_robust(runs):
     def decide(task):
         sweep = _sweep(runs, "sr_real", task)
         if len(sweep) < 2:
             return None, {"shared velocity fractions": len(sweep)}
         spread = sweep.max() - sweep.min()
-        found = {"OIΔJV SR range": spread["oi_delta_jv"], "MIΔJV SR range": spread["mi_delta_jv"],
-                 "velocity fractions": len(sweep)}
+        found = {
+            "OIΔJV SR range": spread["oi_delta_jv"],
+            "MIΔJV SR range": spread["mi_delta_jv"],
+            "velocity fractions": len(sweep),
+        }
         return spread["oi_delta_jv"] < spread["mi_delta_jv"], found
+
     return _per_task(runs, decide)
 
 
-@claim("oi_delta_jv_lower_nte_in_sweep", ROBUST,
-       "OIΔJV's lower sensitivity comes with a lower tracking error than MIΔJV (bottom plot of the figure).",
-       "Per task in the sweep: over the shared velocity fractions, OIΔJV's mean NTE (real where measured, "
-       "else sim) < MIΔJV's.", data="robustness")
+@claim(
+    "oi_delta_jv_lower_nte_in_sweep",
+    ROBUST,
+    "OIΔJV's lower sensitivity comes with a lower tracking error than MIΔJV (bottom plot of the figure).",
+    "Per task in the sweep: over the shared velocity fractions, OIΔJV's mean NTE (real where measured, "
+    "else sim) < MIΔJV's.",
+    data="robustness",
+)
 def oi_delta_jv_lower_nte_in_sweep(runs):
     def decide(task):
         nte_key = _nte_metric(runs, task)
@@ -700,12 +833,16 @@ def oi_delta_jv_lower_nte_in_sweep(runs):
         if sweep.empty:
             return None, {}
         mean = sweep.mean()
-        return mean["oi_delta_jv"] < mean["mi_delta_jv"], {f"OIΔJV {nte_key}": mean["oi_delta_jv"],
-                                                           f"MIΔJV {nte_key}": mean["mi_delta_jv"]}
+        return mean["oi_delta_jv"] < mean["mi_delta_jv"], {
+            f"OIΔJV {nte_key}": mean["oi_delta_jv"],
+            f"MIΔJV {nte_key}": mean["mi_delta_jv"],
+        }
+
     return _per_task(runs, decide)
 
 
 # --- evaluation and the report ------------------------------------------------------------------
+
 
 def evaluate_claims(runs: pd.DataFrame, robustness_runs: pd.DataFrame | None = None) -> pd.DataFrame:
     """Every registered claim's verdict on the given tables, one row per claim."""
@@ -720,8 +857,17 @@ def evaluate_claims(runs: pd.DataFrame, robustness_runs: pd.DataFrame | None = N
                 verdict = c.check(table)
             except Exception as error:  # one broken rule must not cost the rest of the report
                 verdict = Verdict(ERROR, {}, f"{type(error).__name__}: {error}")
-        rows.append({"id": c.id, "section": c.section, "statement": c.statement, "rule": c.rule,
-                     "status": verdict.status, "numbers": verdict.numbers, "note": verdict.note})
+        rows.append(
+            {
+                "id": c.id,
+                "section": c.section,
+                "statement": c.statement,
+                "rule": c.rule,
+                "status": verdict.status,
+                "numbers": verdict.numbers,
+                "note": verdict.note,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -760,23 +906,25 @@ def to_markdown(ours: pd.DataFrame, paper: pd.DataFrame | None = None, header: l
     lines += ["| claim | ours | on the paper's own table |", "|---|---|---|"]
     paper_status = dict(zip(paper["id"], paper["status"])) if paper is not None else {}
     for _, row in ours.iterrows():
-        lines.append(f'| `{row["id"]}` | {row["status"]} | {paper_status.get(row["id"], "–")} |')
+        lines.append(f"| `{row['id']}` | {row['status']} | {paper_status.get(row['id'], '–')} |")
     lines.append("")
     paper_rows = {r["id"]: r for _, r in paper.iterrows()} if paper is not None else {}
     for _, row in ours.iterrows():
         lines += [
-            f'## `{row["id"]}`: {row["status"]}',
+            f"## `{row['id']}`: {row['status']}",
             "",
-            f'> {row["statement"]} ({row["section"]})',
+            f"> {row['statement']} ({row['section']})",
             "",
-            f'- Rule: {row["rule"]}',
-            f'- Ours: **{row["status"]}**' + (f' ({row["note"]})' if row["note"] else ""),
-            f'  - numbers: {_format_numbers(row["numbers"])}',
+            f"- Rule: {row['rule']}",
+            f"- Ours: **{row['status']}**" + (f" ({row['note']})" if row["note"] else ""),
+            f"  - numbers: {_format_numbers(row['numbers'])}",
         ]
         if row["id"] in paper_rows:
             p = paper_rows[row["id"]]
-            lines += [f'- Paper\'s table: {p["status"]}' + (f' ({p["note"]})' if p["note"] else ""),
-                      f'  - numbers: {_format_numbers(p["numbers"])}']
+            lines += [
+                f"- Paper's table: {p['status']}" + (f" ({p['note']})" if p["note"] else ""),
+                f"  - numbers: {_format_numbers(p['numbers'])}",
+            ]
         lines.append("")
     return "\n".join(lines)
 

@@ -6,15 +6,16 @@ run: each problem becomes a warning and a line in `Collection.problems`, and the
 could be read. Besides one row per run: `draws`, one row per (run, twin draw) of the real metrics,
 and `gap`, one row per (run, twin factor) of its gap budget.
 """
+
 from __future__ import annotations
 
 import json
 import math
 import re
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 import pandas as pd
@@ -24,12 +25,31 @@ from pipeline.control.action_spaces import SPACES
 from pipeline.metrics import REAL_KEYS as DRAW_KEYS
 
 METRIC_KEYS = (
-    "sr_sim", "sr_real", "acc_sim_cm", "acc_real_cm", "ecv_sim", "ecv_real",
-    "nte_sim", "nte_real", "ote_rad", "ote_m", "er_final",
+    "sr_sim",
+    "sr_real",
+    "acc_sim_cm",
+    "acc_real_cm",
+    "ecv_sim",
+    "ecv_real",
+    "nte_sim",
+    "nte_real",
+    "ote_rad",
+    "ote_m",
+    "er_final",
 )
 BREAKDOWN_KEYS = ("ecv_breakdown_sim", "ecv_breakdown_real")
 DRAW_COLUMNS = ("task", "action_space", "seed", "twin_seed", *DRAW_KEYS)
-GAP_COLUMNS = ("task", "action_space", "seed", "factor", "label", "sr_removed", "sr_alone", "sr_twin_gap", "sr_ideal_gap")
+GAP_COLUMNS = (
+    "task",
+    "action_space",
+    "seed",
+    "factor",
+    "label",
+    "sr_removed",
+    "sr_alone",
+    "sr_twin_gap",
+    "sr_ideal_gap",
+)
 CURVE_COLUMNS = ("iteration", "frames", "er_mean", "er_std", "success", "seconds")
 REQUIRED_CURVE_COLUMNS = ("frames", "er_mean")
 
@@ -129,8 +149,11 @@ def read_draws(path: Path) -> list[dict]:
         return []  # read_metrics reports the file
     if not isinstance(draws, dict):
         return []
-    return [{"twin_seed": seed, **{k: _number(values.get(k)) for k in DRAW_KEYS}}
-            for seed, values in draws.items() if isinstance(values, dict)]
+    return [
+        {"twin_seed": seed, **{k: _number(values.get(k)) for k in DRAW_KEYS}}
+        for seed, values in draws.items()
+        if isinstance(values, dict)
+    ]
 
 
 def read_gap(path: Path) -> tuple[list[dict], list[str]]:
@@ -148,9 +171,17 @@ def read_gap(path: Path) -> tuple[list[dict], list[str]]:
     if not isinstance(factors, dict):
         return [], [f"{path}: no factors"]
     totals = {k: _number(gap.get(k)) for k in ("sr_twin_gap", "sr_ideal_gap")}
-    return [{"factor": name, "label": values.get("label", name), "sr_removed": _number(values.get("sr_removed")),
-             "sr_alone": _number(values.get("sr_alone")), **totals}
-            for name, values in factors.items() if isinstance(values, dict)], []
+    return [
+        {
+            "factor": name,
+            "label": values.get("label", name),
+            "sr_removed": _number(values.get("sr_removed")),
+            "sr_alone": _number(values.get("sr_alone")),
+            **totals,
+        }
+        for name, values in factors.items()
+        if isinstance(values, dict)
+    ], []
 
 
 def read_config(path: Path) -> tuple[dict, list[str]]:
@@ -246,7 +277,9 @@ def read_run(run_dir: Path) -> tuple[dict | None, pd.DataFrame | None, list[str]
     return row, curve, problems
 
 
-def select_evaluated(runs: pd.DataFrame, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_space")) -> pd.Series:
+def select_evaluated(
+    runs: pd.DataFrame, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_space")
+) -> pd.Series:
     """Protocol: within each group, the k runs with the best `er_final` are the evaluated policies.
 
     Selection is by `er_final` alone (ties broken by the lower seed), not by which runs happen to
@@ -280,8 +313,12 @@ def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_sp
             problems += run_problems
             # A sweep repeats (task, space, seed) at other velocity limits; that is no duplicate.
             fraction = row["velocity_fraction"] if row else math.nan
-            key = (run_dir.parent.parent.name, run_dir.parent.name, run_dir.name,
-                   None if math.isnan(fraction) else round(fraction, 9))
+            key = (
+                run_dir.parent.parent.name,
+                run_dir.parent.name,
+                run_dir.name,
+                None if math.isnan(fraction) else round(fraction, 9),
+            )
             if key in seen:
                 problems.append(f"{run_dir}: duplicate of {seen[key]}, skipped")
                 continue
@@ -302,17 +339,38 @@ def collect(roots, k: int = N_EVALUATED, by: Iterable[str] = ("task", "action_sp
     runs = pd.DataFrame(rows, columns=_run_columns(rows))
     runs = sort_runs(runs)
     runs["evaluated"] = select_evaluated(runs, k=k, by=by)
-    curve_table = pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(
-        columns=["task", "action_space", "seed", *CURVE_COLUMNS])
-    return Collection(runs=runs, curves=curve_table, problems=problems,
-                      draws=pd.DataFrame(draws, columns=DRAW_COLUMNS), gap=pd.DataFrame(gaps, columns=GAP_COLUMNS))
+    curve_table = (
+        pd.concat(curves, ignore_index=True)
+        if curves
+        else pd.DataFrame(columns=["task", "action_space", "seed", *CURVE_COLUMNS])
+    )
+    return Collection(
+        runs=runs,
+        curves=curve_table,
+        problems=problems,
+        draws=pd.DataFrame(draws, columns=DRAW_COLUMNS),
+        gap=pd.DataFrame(gaps, columns=GAP_COLUMNS),
+    )
 
 
 def _run_columns(rows: list[dict]) -> list[str]:
     """Fixed columns first (so an empty table still has them), then any breakdown columns."""
-    fixed = ["task", "action_space", "seed", "family", "variant", "domain", "order",
-             "velocity_fraction", "path", *METRIC_KEYS,
-             "er_auc", "er_max", "frames_total", "frames_to_converge"]
+    fixed = [
+        "task",
+        "action_space",
+        "seed",
+        "family",
+        "variant",
+        "domain",
+        "order",
+        "velocity_fraction",
+        "path",
+        *METRIC_KEYS,
+        "er_auc",
+        "er_max",
+        "frames_total",
+        "frames_to_converge",
+    ]
     extra = sorted({k for row in rows for k in row} - set(fixed))
     return fixed + extra
 
@@ -321,7 +379,10 @@ def sort_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """Rows in the paper's order: task, then action space, then seed."""
     order = sorted(
         range(len(runs)),
-        key=lambda i: (task_sort_key(runs["task"].iat[i]), space_sort_key(runs["action_space"].iat[i]),
-                       runs["seed"].iat[i]),
+        key=lambda i: (
+            task_sort_key(runs["task"].iat[i]),
+            space_sort_key(runs["action_space"].iat[i]),
+            runs["seed"].iat[i],
+        ),
     )
     return runs.iloc[order].reset_index(drop=True)

@@ -4,6 +4,7 @@ Bands and error bars are the 5th-95th percentiles across runs, as in the paper's
 computed here rather than by seaborn, which would bootstrap. Every
 function returns None when its data is absent, so partial studies still produce what they can.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -35,8 +36,7 @@ def resample_curves(curves: pd.DataFrame, n_points: int = GRID_POINTS) -> pd.Dat
         grid = np.linspace(in_task["frames"].min(), in_task["frames"].max(), n_points)
         for (space, seed), run in in_task.groupby(["action_space", "seed"]):
             er = np.interp(grid, run["frames"], run["er_mean"], left=np.nan, right=np.nan)
-            pieces.append(pd.DataFrame({"task": task, "action_space": space, "seed": seed,
-                                        "frames": grid, "er": er}))
+            pieces.append(pd.DataFrame({"task": task, "action_space": space, "seed": seed, "frames": grid, "er": er}))
     columns = ["task", "action_space", "seed", "frames", "er", "family", "variant", "domain", "order"]
     if not pieces:
         return pd.DataFrame(columns=columns)
@@ -50,9 +50,7 @@ def percentile_band(resampled: pd.DataFrame, by: str) -> pd.DataFrame:
     """Mean and 5th/95th percentile of ER across runs, per `by` value and frame."""
     grouped = resampled.dropna(subset=["er"]).groupby([by, "frames"])["er"]
     low, high = PERCENTILES
-    return grouped.agg(
-        mean="mean", low=lambda s: s.quantile(low), high=lambda s: s.quantile(high)
-    ).reset_index()
+    return grouped.agg(mean="mean", low=lambda s: s.quantile(low), high=lambda s: s.quantile(high)).reset_index()
 
 
 def _draw_bands(ax, stats: pd.DataFrame, by: str, labels: dict) -> None:
@@ -97,8 +95,9 @@ def plot_er_aggregates(resampled: pd.DataFrame, task: str):
     if in_task.empty:
         return None
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.2), sharey=True)
-    for ax, (by, labels) in zip(axes, [("domain", {"joint": "J", "cartesian": "C"}),
-                                       ("order", {"position": "P", "velocity": "V"})]):
+    for ax, (by, labels) in zip(
+        axes, [("domain", {"joint": "J", "cartesian": "C"}), ("order", {"position": "P", "velocity": "V"})]
+    ):
         _draw_bands(ax, percentile_band(in_task, by), by, labels)
         ax.set_title(" vs ".join(labels.values()))
         ax.set_xlabel("frames")
@@ -118,8 +117,10 @@ def plot_nte_vs_sr(runs: pd.DataFrame, nte: str):
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.6), squeeze=False)
     for ax, task in zip(axes[0], tasks):
         data = points[points["task"] == task].assign(
-            SR=lambda d: 100 * d["sr_real"], family=lambda d: d["family"].str.upper(),
-            variant=lambda d: d["variant"].map({"base": "base", "oi": "OIΔ", "mi": "MIΔ"}))
+            SR=lambda d: 100 * d["sr_real"],
+            family=lambda d: d["family"].str.upper(),
+            variant=lambda d: d["variant"].map({"base": "base", "oi": "OIΔ", "mi": "MIΔ"}),
+        )
         sns.scatterplot(data=data, x=nte, y="SR", hue="family", style="variant", ax=ax)
         ax.set_title(task)
         ax.set_xlabel(f"NTE ({nte.split('_')[1]})")
@@ -137,19 +138,18 @@ def _errorbars(ax, data: pd.DataFrame, y: str, order: list[str]) -> None:
         if rows.empty:
             continue
         stats = rows.groupby("velocity_fraction")[y].agg(
-            mean="mean", low=lambda s: s.quantile(low), high=lambda s: s.quantile(high))
+            mean="mean", low=lambda s: s.quantile(low), high=lambda s: s.quantile(high)
+        )
         # Percentiles of equal values can land a rounding error past the mean; bars can't be negative.
         below = (stats["mean"] - stats["low"]).clip(lower=0)
         above = (stats["high"] - stats["mean"]).clip(lower=0)
-        ax.errorbar(stats.index, stats["mean"], yerr=[below, above], color=color, marker="o",
-                    capsize=3, label=space)
+        ax.errorbar(stats.index, stats["mean"], yerr=[below, above], color=color, marker="o", capsize=3, label=space)
     ax.legend(fontsize="small")
 
 
 def plot_robustness(runs: pd.DataFrame):
     """Delta spaces across velocity limits: real SR (top) and NTE (bottom), 5-95 error bars."""
-    data = runs[runs["evaluated"] & runs["variant"].isin(["oi", "mi"])].dropna(
-        subset=["velocity_fraction", "sr_real"])
+    data = runs[runs["evaluated"] & runs["variant"].isin(["oi", "mi"])].dropna(subset=["velocity_fraction", "sr_real"])
     if data.empty:
         return None
     # The figure is about the real setup; fall back to the simulated NTE where real is absent.
@@ -180,13 +180,29 @@ def plot_gap_budget(gap: pd.DataFrame, task: str):
     labels = dict(zip(in_task["factor"], in_task["factor_label"]))
     spaces = sorted(set(in_task["action_space"]), key=space_sort_key)
     fig, axes = plt.subplots(1, 2, figsize=(2.0 + 1.8 * len(factors), max(3.2, 1.8 + 0.45 * len(spaces))), sharey=True)
-    for ax, (key, title) in zip(axes, [("removed", "SR gained by removing it from the twin"),
-                                       ("alone", "SR lost by adding it alone to the ideal twin")]):
+    for ax, (key, title) in zip(
+        axes,
+        [
+            ("removed", "SR gained by removing it from the twin"),
+            ("alone", "SR lost by adding it alone to the ideal twin"),
+        ],
+    ):
         grid = in_task.pivot(index="action_space", columns="factor", values=key).reindex(index=spaces, columns=factors)
         grid.index = [space_label(s) for s in grid.index]
         grid.columns = [labels[f] for f in grid.columns]
-        sns.heatmap(grid, ax=ax, annot=True, fmt=".0f", cmap="RdBu_r", center=0, vmin=-50, vmax=50, cbar=False,
-                    linewidths=0.5, annot_kws={"fontsize": "small"})
+        sns.heatmap(
+            grid,
+            ax=ax,
+            annot=True,
+            fmt=".0f",
+            cmap="RdBu_r",
+            center=0,
+            vmin=-50,
+            vmax=50,
+            cbar=False,
+            linewidths=0.5,
+            annot_kws={"fontsize": "small"},
+        )
         ax.set_title(f"{title} [pp]", fontsize="medium")
         ax.set_xlabel("")
         ax.tick_params(axis="x", labelrotation=45)
@@ -198,8 +214,13 @@ def plot_gap_budget(gap: pd.DataFrame, task: str):
     return fig
 
 
-def write_figures(runs: pd.DataFrame, curves: pd.DataFrame, robustness_runs: pd.DataFrame | None,
-                  out_dir: Path, gap: pd.DataFrame | None = None) -> tuple[list[Path], list[str]]:
+def write_figures(
+    runs: pd.DataFrame,
+    curves: pd.DataFrame,
+    robustness_runs: pd.DataFrame | None,
+    out_dir: Path,
+    gap: pd.DataFrame | None = None,
+) -> tuple[list[Path], list[str]]:
     """All figures into out_dir/figures; returns the files written and notes on the ones not drawn.
     `gap`: tables.gap_table, for the gap budget figures."""
     figure_dir = out_dir / "figures"

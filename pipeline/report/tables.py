@@ -7,6 +7,7 @@ column's cell, where the runs were evaluated on several twin draws, is the mean 
 The best value of each column is bold: the highest SR, the lowest ACC, ECV and OTE, compared as
 printed, so ties are all bold as in the paper.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,7 +17,13 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.report.collect import (
-    DRAW_KEYS, TASKS, describe_space, space_label, space_order, space_sort_key, task_sort_key,
+    DRAW_KEYS,
+    TASKS,
+    describe_space,
+    space_label,
+    space_order,
+    space_sort_key,
+    task_sort_key,
 )
 
 PAPER_TABLE = Path(__file__).parent / "reference" / "paper_table.csv"
@@ -81,14 +88,19 @@ def cell_values(chosen: pd.DataFrame, metric: str, draws: pd.DataFrame | None) -
         per_seed.append(run[metric])
         mine = None
         if draws is not None and metric in DRAW_KEYS and len(draws):
-            mine = draws[(draws["task"] == run["task"]) & (draws["action_space"] == run["action_space"])
-                         & (draws["seed"] == run["seed"])][metric].dropna()
+            mine = draws[
+                (draws["task"] == run["task"])
+                & (draws["action_space"] == run["action_space"])
+                & (draws["seed"] == run["seed"])
+            ][metric].dropna()
         spread += list(mine) if mine is not None and len(mine) else [run[metric]]
     mean = sum(per_seed) / len(per_seed) if per_seed else math.nan
     return mean, spread, len(per_seed)
 
 
-def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1, draws: pd.DataFrame | None = None) -> pd.DataFrame:
+def build_table(
+    runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1, draws: pd.DataFrame | None = None
+) -> pd.DataFrame:
     """Long table, one row per (task, action space, column): ours, the paper's, and which is best.
 
     Tasks are those with runs; spaces are the paper's 13 plus any others we ran, in the paper's order.
@@ -106,25 +118,43 @@ def build_table(runs: pd.DataFrame, paper: pd.DataFrame, ddof: int = 1, draws: p
             for column in columns_for(task):
                 mean, spread, n = cell_values(chosen, column.metric, draws)
                 spread = pd.Series(spread, dtype=float) * column.scale
-                rows.append({
-                    "task": task,
-                    "action_space": space,
-                    "label": space_label(space),
-                    "column": column.key,
-                    "header": column.header,
-                    "unit": column.unit,
-                    "n_runs": len(trained),
-                    "n_evaluated": len(chosen),
-                    "n": n,
-                    "n_values": len(spread),
-                    "mean": mean * column.scale,
-                    "std": spread.std(ddof=ddof) if len(spread) > ddof else math.nan,
-                    "paper_mean": _paper_value(reference, column.key, "mean"),
-                    "paper_std": _paper_value(reference, column.key, "std"),
-                })
-    table = pd.DataFrame(rows, columns=[
-        "task", "action_space", "label", "column", "header", "unit", "n_runs", "n_evaluated",
-        "n", "n_values", "mean", "std", "paper_mean", "paper_std"])
+                rows.append(
+                    {
+                        "task": task,
+                        "action_space": space,
+                        "label": space_label(space),
+                        "column": column.key,
+                        "header": column.header,
+                        "unit": column.unit,
+                        "n_runs": len(trained),
+                        "n_evaluated": len(chosen),
+                        "n": n,
+                        "n_values": len(spread),
+                        "mean": mean * column.scale,
+                        "std": spread.std(ddof=ddof) if len(spread) > ddof else math.nan,
+                        "paper_mean": _paper_value(reference, column.key, "mean"),
+                        "paper_std": _paper_value(reference, column.key, "std"),
+                    }
+                )
+    table = pd.DataFrame(
+        rows,
+        columns=[
+            "task",
+            "action_space",
+            "label",
+            "column",
+            "header",
+            "unit",
+            "n_runs",
+            "n_evaluated",
+            "n",
+            "n_values",
+            "mean",
+            "std",
+            "paper_mean",
+            "paper_std",
+        ],
+    )
     return _mark_best(table)
 
 
@@ -190,13 +220,13 @@ def to_markdown(table: pd.DataFrame, notes: list[str] = ()) -> str:
         lines.append("No runs were found, so there is nothing to tabulate.")
     for task, rows in table.groupby("task", sort=False):
         keys = list(dict.fromkeys(rows["column"]))
-        headers = {r["column"]: f'{r["header"]} [{r["unit"]}]' for _, r in rows.iterrows()}
+        headers = {r["column"]: f"{r['header']} [{r['unit']}]" for _, r in rows.iterrows()}
         lines += [f"## {TASK_TITLES.get(task, task)}", ""]
         lines.append("| Action space | n | " + " | ".join(f"{headers[k]} | paper" for k in keys) + " |")
         lines.append("|---|---|" + "---|---|" * len(keys))
         for space, cells in rows.groupby("action_space", sort=False):
             first = cells.iloc[0]
-            parts = [first["label"], f'{first["n_evaluated"]}/{first["n_runs"]}']
+            parts = [first["label"], f"{first['n_evaluated']}/{first['n_runs']}"]
             for key in keys:
                 cell = cells[cells["column"] == key].iloc[0]
                 d = _decimals(key)
@@ -204,7 +234,7 @@ def to_markdown(table: pd.DataFrame, notes: list[str] = ()) -> str:
                 if cell["best"]:
                     ours = f"**{ours}**"
                 if 0 < cell["n"] < cell["n_evaluated"]:
-                    ours += f' (n={cell["n"]})'
+                    ours += f" (n={cell['n']})"
                 paper = _cell(cell["paper_mean"], cell["paper_std"], d) or "–"
                 parts += [ours, f"**{paper}**" if cell["paper_best"] else paper]
             lines.append("| " + " | ".join(parts) + " |")
@@ -246,8 +276,9 @@ def to_latex(table: pd.DataFrame) -> str:
         r"\label{tab:sim2real-ours}",
         rf"\begin{{tabular}}{{{spec}}}",
         r"\toprule",
-        r"\textbf{Action space} & " + " & ".join(
-            rf"\multicolumn{{{len(keys[t])}}}{{c}}{{\textbf{{{TASK_TITLES.get(t, t)}}}}}" for t in tasks) + r" \\",
+        r"\textbf{Action space} & "
+        + " & ".join(rf"\multicolumn{{{len(keys[t])}}}{{c}}{{\textbf{{{TASK_TITLES.get(t, t)}}}}}" for t in tasks)
+        + r" \\",
     ]
     start = 2
     rules = []
@@ -255,9 +286,13 @@ def to_latex(table: pd.DataFrame) -> str:
         rules.append(rf"\cmidrule(lr){{{start}-{start + len(keys[t]) - 1}}}")
         start += len(keys[t])
     lines.append(" ".join(rules))
-    lines.append(" & " + " & ".join(
-        rf"\textbf{{{headers[k]}}} [{units[k]}] {arrows[k]}".replace("%", r"\%") for t in tasks for k in keys[t]
-    ) + r" \\")
+    lines.append(
+        " & "
+        + " & ".join(
+            rf"\textbf{{{headers[k]}}} [{units[k]}] {arrows[k]}".replace("%", r"\%") for t in tasks for k in keys[t]
+        )
+        + r" \\"
+    )
     lines.append(r"\midrule")
     spaces = sorted(set(table["action_space"]), key=space_sort_key)
     previous_family = None
@@ -283,8 +318,7 @@ def to_latex(table: pd.DataFrame) -> str:
 def write_tables(table: pd.DataFrame, out_dir: Path, notes: list[str] = ()) -> dict[str, Path]:
     """table.md, table.tex and table.csv (ours and the paper's side by side) into out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = {"table_md": out_dir / "table.md", "table_tex": out_dir / "table.tex",
-             "table_csv": out_dir / "table.csv"}
+    paths = {"table_md": out_dir / "table.md", "table_tex": out_dir / "table.tex", "table_csv": out_dir / "table.csv"}
     paths["table_md"].write_text(to_markdown(table, notes))
     paths["table_tex"].write_text(to_latex(table))
     table.to_csv(paths["table_csv"], index=False)
@@ -300,7 +334,17 @@ def gap_table(gap: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     """Success lost per (task, action space, factor) in percentage points, mean over the evaluated
     seeds that have a gap budget: `removed` (SR gained by removing it from the twin) and `alone` (SR
     lost by adding it alone to the ideal twin), with the totals and the seeds averaged."""
-    columns = ["task", "action_space", "label", "factor", "factor_label", "n", "removed", "alone", *(k for k, _ in GAP_TOTALS)]
+    columns = [
+        "task",
+        "action_space",
+        "label",
+        "factor",
+        "factor_label",
+        "n",
+        "removed",
+        "alone",
+        *(k for k, _ in GAP_TOTALS),
+    ]
     if gap.empty:
         return pd.DataFrame(columns=columns)
     evaluated = runs[runs["evaluated"]][["task", "action_space", "seed"]] if len(runs) else runs
@@ -308,14 +352,25 @@ def gap_table(gap: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     if rows.empty:
         return pd.DataFrame(columns=columns)
     order = list(dict.fromkeys(rows["factor"]))  # as pipeline.real.twin.FACTORS lists them
-    table = rows.groupby(["task", "action_space", "factor"], sort=False).agg(
-        factor_label=("label", "first"), n=("seed", "nunique"), removed=("sr_removed", "mean"), alone=("sr_alone", "mean"),
-        **{k: (k, "mean") for k, _ in GAP_TOTALS}).reset_index()
+    table = (
+        rows.groupby(["task", "action_space", "factor"], sort=False)
+        .agg(
+            factor_label=("label", "first"),
+            n=("seed", "nunique"),
+            removed=("sr_removed", "mean"),
+            alone=("sr_alone", "mean"),
+            **{k: (k, "mean") for k, _ in GAP_TOTALS},
+        )
+        .reset_index()
+    )
     for key in ("removed", "alone", *(k for k, _ in GAP_TOTALS)):
         table[key] *= 100.0
     table["label"] = table["action_space"].map(space_label)
-    table = table.assign(_t=table["task"].map(task_sort_key), _s=table["action_space"].map(space_sort_key),
-                         _f=table["factor"].map(order.index))
+    table = table.assign(
+        _t=table["task"].map(task_sort_key),
+        _s=table["action_space"].map(space_sort_key),
+        _f=table["factor"].map(order.index),
+    )
     return table.sort_values(["_t", "_s", "_f"]).drop(columns=["_t", "_s", "_f"])[columns].reset_index(drop=True)
 
 
@@ -338,17 +393,25 @@ def gap_markdown(table: pd.DataFrame) -> str:
     for task, in_task in table.groupby("task", sort=False):
         factors = list(dict.fromkeys(in_task["factor"]))
         labels = dict(zip(in_task["factor"], in_task["factor_label"]))
-        lines += [f"## {TASK_TITLES.get(task, task)}", "",
-                  "| Action space | n | " + " | ".join(h for _, h in GAP_TOTALS) + " | "
-                  + " | ".join(f"{labels[f]} (removed / alone)" for f in factors) + " |",
-                  "|---|---|" + "---|" * (len(GAP_TOTALS) + len(factors))]
+        lines += [
+            f"## {TASK_TITLES.get(task, task)}",
+            "",
+            "| Action space | n | "
+            + " | ".join(h for _, h in GAP_TOTALS)
+            + " | "
+            + " | ".join(f"{labels[f]} (removed / alone)" for f in factors)
+            + " |",
+            "|---|---|" + "---|" * (len(GAP_TOTALS) + len(factors)),
+        ]
         for _, cells in in_task.groupby("action_space", sort=False):
             first = cells.iloc[0]
             by_factor = cells.set_index("factor")
             parts = [first["label"], str(int(first["n"]))]
             parts += [_pp(first[k]) for k, _ in GAP_TOTALS]
-            parts += [f"{_pp(by_factor.at[f, 'removed'])} / {_pp(by_factor.at[f, 'alone'])}" if f in by_factor.index else "–"
-                      for f in factors]
+            parts += [
+                f"{_pp(by_factor.at[f, 'removed'])} / {_pp(by_factor.at[f, 'alone'])}" if f in by_factor.index else "–"
+                for f in factors
+            ]
             lines.append("| " + " | ".join(parts) + " |")
         lines.append("")
     return "\n".join(lines)

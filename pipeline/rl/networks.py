@@ -1,4 +1,5 @@
 """Policy and value networks: the paper's MLPs behind a running observation normaliser."""
+
 from __future__ import annotations
 
 import torch

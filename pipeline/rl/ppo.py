@@ -1,4 +1,5 @@
 """Helpers of the PPO training script (pipeline/stages/train.py): the agent, the loss, statistics."""
+
 from __future__ import annotations
 
 import csv
@@ -19,8 +20,22 @@ from pipeline.rl.networks import make_agent
 
 log = logging.getLogger("pipeline.train")
 
-TRAIN_COLUMNS = ["iteration", "frames", "er_mean", "er_std", "success", "sr_grid", "episodes", "unstable", "object_lost",
-                 "loss_objective", "loss_critic", "seconds", "frames_per_s", "precision"]
+TRAIN_COLUMNS = [
+    "iteration",
+    "frames",
+    "er_mean",
+    "er_std",
+    "success",
+    "sr_grid",
+    "episodes",
+    "unstable",
+    "object_lost",
+    "loss_objective",
+    "loss_critic",
+    "seconds",
+    "frames_per_s",
+    "precision",
+]
 
 
 def cpu_has_fast_bf16() -> bool:
@@ -91,11 +106,19 @@ def network_sizes(cfg: Config) -> list[int]:
 
 def build_agent(cfg: Config, env):
     ppo = cfg.task.ppo
-    actor, critic, norm = make_agent(env.vec_env.task.obs_dim, env.vec_env.action_space.dim, network_sizes(cfg),
-                                     ppo.init_log_std, env.action_spec)
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=ppo.clip_epsilon, entropy_bonus=ppo.entropy_coef > 0,
-                       entropy_coeff=ppo.entropy_coef, critic_coeff=ppo.critic_coef, normalize_advantage=True,
-                       loss_critic_type="l2")
+    actor, critic, norm = make_agent(
+        env.vec_env.task.obs_dim, env.vec_env.action_space.dim, network_sizes(cfg), ppo.init_log_std, env.action_spec
+    )
+    loss = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=ppo.clip_epsilon,
+        entropy_bonus=ppo.entropy_coef > 0,
+        entropy_coeff=ppo.entropy_coef,
+        critic_coeff=ppo.critic_coef,
+        normalize_advantage=True,
+        loss_critic_type="l2",
+    )
     advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=critic, average_gae=False)
     return actor, critic, norm, loss, advantage
 
@@ -107,7 +130,7 @@ class EpisodeStats:
     returns: torch.Tensor
 
     @classmethod
-    def zeros(cls, n: int) -> "EpisodeStats":
+    def zeros(cls, n: int) -> EpisodeStats:
         return cls(torch.zeros(n))
 
     def update(self, batch) -> tuple[torch.Tensor, torch.Tensor, int]:
@@ -166,7 +189,9 @@ class Progress:
         if mode == "bar":
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total_frames, initial=initial_frames, unit="frames", unit_scale=True, dynamic_ncols=True)
+            self.bar = tqdm(
+                total=total_frames, initial=initial_frames, unit="frames", unit_scale=True, dynamic_ncols=True
+            )
 
     def update(self, frames: int, added: int, er: float, success: float, sr_grid: float) -> None:
         rate = (frames - self.start_frames) / max(time.time() - self.start_time, 1e-9)
@@ -179,8 +204,17 @@ class Progress:
         elif self.mode == "log" and (time.time() - self._last > self.every_s or frames >= self.total):
             self._last = time.time()
             eta = (self.total - frames) / max(rate, 1e-9)
-            log.info("frames %d/%d (%.0f%%)  %.0f frames/s  ER %.2f  success %.2f  sr_grid %.2f  ETA %.0f s",
-                     frames, self.total, 100 * frames / self.total, rate, er, success, sr_grid, eta)
+            log.info(
+                "frames %d/%d (%.0f%%)  %.0f frames/s  ER %.2f  success %.2f  sr_grid %.2f  ETA %.0f s",
+                frames,
+                self.total,
+                100 * frames / self.total,
+                rate,
+                er,
+                success,
+                sr_grid,
+                eta,
+            )
 
     def close(self) -> None:
         if self.bar is not None:

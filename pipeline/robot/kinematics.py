@@ -5,6 +5,7 @@ The chain (fixed body transforms, joint axes) is read from the MuJoCo model comp
 Pinocchio. One call is a hundred or so vectorised operations on (3, N) arrays whatever N, which is what
 makes Cartesian action spaces nearly as cheap as joint ones in the batched environment.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ class EndEffectorState:
     rotation: np.ndarray  # (N, 3, 3) world frame
     jacobian: np.ndarray  # (N, 6, 7): rows 0..2 linear, 3..5 angular velocity, world frame
 
-    def select(self, rows) -> "EndEffectorState":
+    def select(self, rows) -> EndEffectorState:
         return EndEffectorState(self.position[rows], self.rotation[rows], self.jacobian[rows])
 
 
@@ -52,7 +53,9 @@ class PandaKinematics:
         self._offsets = np.array([model.body_pos[b] for b in joint_bodies])
         self._rotations = np.array([_quat_to_matrix(model.body_quat[b]) for b in joint_bodies])
         base = int(model.body_parentid[joint_bodies[0]])
-        if base != 0 and not (np.allclose(model.body_pos[base], 0) and np.allclose(model.body_quat[base], [1, 0, 0, 0])):
+        if base != 0 and not (
+            np.allclose(model.body_pos[base], 0) and np.allclose(model.body_quat[base], [1, 0, 0, 0])
+        ):
             raise ValueError("the kinematics assume the robot base sits at the world origin")
         # Site pose relative to the last joint body, composing any fixed bodies in between (the hand).
         position, rotation = model.site_pos[site_id].copy(), _quat_to_matrix(model.site_quat[site_id])
@@ -68,7 +71,12 @@ class PandaKinematics:
         self._tool_rotation, self._tool_position = _snap(rotation), _snap(position)
         # _single's weights as (index, weight) lists of their nonzero entries: the joint offsets (7), the
         # joint rotations' columns (21), the tool position, the tool rotation's columns (3).
-        weights = (*self._offsets, *(column for r in self._rotations for column in r.T), self._tool_position, *self._tool_rotation.T)
+        weights = (
+            *self._offsets,
+            *(column for r in self._rotations for column in r.T),
+            self._tool_position,
+            *self._tool_rotation.T,
+        )
         self._plans = [[(k, float(w)) for k, w in enumerate(row) if w != 0.0] for row in weights]
         self._fk = None  # _single's function, compiled on first use
 
@@ -93,12 +101,19 @@ class PandaKinematics:
         tcp = origin + _combine(columns, self._tool_position)
         rotation = np.stack([_combine(columns, self._tool_rotation[:, k]) for k in range(3)], axis=1)  # (3, 3, N)
         lever = tcp[None] - origins  # (7, 3, N)
-        linear = np.stack([axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
-                           axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
-                           axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0]], axis=1)
+        linear = np.stack(
+            [
+                axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
+                axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
+                axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0],
+            ],
+            axis=1,
+        )
         jacobian = np.empty((n, 6, N_JOINTS))
         jacobian[:, :3], jacobian[:, 3:] = linear.transpose(2, 1, 0), axes.transpose(2, 1, 0)
-        return EndEffectorState(np.ascontiguousarray(tcp.T), np.ascontiguousarray(rotation.transpose(2, 0, 1)), jacobian)
+        return EndEffectorState(
+            np.ascontiguousarray(tcp.T), np.ascontiguousarray(rotation.transpose(2, 0, 1)), jacobian
+        )
 
     def _single(self, cos: list[float], sin: list[float]) -> EndEffectorState:
         """One world (a single Gymnasium env): the batched path's operations in the same order on Python
@@ -137,8 +152,11 @@ def _single_world_source(plans: list[list[tuple[int, float]]]) -> str:
     for j in range(n):
         origin = assign([f"o{j}_{i}" for i in range(3)], [f"{o} + {d}" for o, d in zip(origin, combine(plans[j]))])
         x, y, z = (assign([f"r{j}_{k}_{i}" for i in range(3)], combine(plans[n + 3 * j + k])) for k in range(3))
-        columns = [assign([f"x{j}_{i}" for i in range(3)], [f"cos[{j}] * {a} + sin[{j}] * {b}" for a, b in zip(x, y)]),
-                   assign([f"y{j}_{i}" for i in range(3)], [f"cos[{j}] * {b} - sin[{j}] * {a}" for a, b in zip(x, y)]), z]
+        columns = [
+            assign([f"x{j}_{i}" for i in range(3)], [f"cos[{j}] * {a} + sin[{j}] * {b}" for a, b in zip(x, y)]),
+            assign([f"y{j}_{i}" for i in range(3)], [f"cos[{j}] * {b} - sin[{j}] * {a}" for a, b in zip(x, y)]),
+            z,
+        ]
     tcp = assign(["t0", "t1", "t2"], [f"{o} + {d}" for o, d in zip(origin, combine(plans[4 * n]))])
     rotation = [combine(plans[4 * n + 1 + k]) for k in range(3)]  # its columns
     axes = [[f"r{j}_2_{i}" for i in range(3)] for j in range(n)]
@@ -149,7 +167,9 @@ def _single_world_source(plans: list[list[tuple[int, float]]]) -> str:
         for i, (p, q, r, s) in enumerate([(1, 2, 2, 1), (2, 0, 0, 2), (0, 1, 1, 0)]):
             linear[i].append(f"{a[p]} * {lever[q]} - {a[r]} * {lever[s]}")
     rows = [f"[{', '.join(row)}]" for row in linear] + [f"[{', '.join(a[i] for a in axes)}]" for i in range(3)]
-    lines.append(f"    return [t0, t1, t2], [{', '.join(f'[{rotation[0][i]}, {rotation[1][i]}, {rotation[2][i]}]' for i in range(3))}], [{', '.join(rows)}]")
+    lines.append(
+        f"    return [t0, t1, t2], [{', '.join(f'[{rotation[0][i]}, {rotation[1][i]}, {rotation[2][i]}]' for i in range(3))}], [{', '.join(rows)}]"
+    )
     return "\n".join(lines) + "\n"
 
 

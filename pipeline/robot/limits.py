@@ -3,6 +3,7 @@
 Every controller, safety layer, constraint check and action-space scaling reads them from here.
 Joint arrays are ordered joint 1..7.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,11 +24,19 @@ def _frozen(values) -> np.ndarray:
 
 @dataclass(frozen=True)
 class JointLimits:
-    q_min: np.ndarray = field(default_factory=lambda: _frozen([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]))
-    q_max: np.ndarray = field(default_factory=lambda: _frozen([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]))
-    dq_max: np.ndarray = field(default_factory=lambda: _frozen([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100]))
+    q_min: np.ndarray = field(
+        default_factory=lambda: _frozen([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+    )
+    q_max: np.ndarray = field(
+        default_factory=lambda: _frozen([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+    )
+    dq_max: np.ndarray = field(
+        default_factory=lambda: _frozen([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100])
+    )
     ddq_max: np.ndarray = field(default_factory=lambda: _frozen([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]))
-    dddq_max: np.ndarray = field(default_factory=lambda: _frozen([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]))
+    dddq_max: np.ndarray = field(
+        default_factory=lambda: _frozen([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
+    )
     tau_max: np.ndarray = field(default_factory=lambda: _frozen([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]))
     dtau_max: np.ndarray = field(default_factory=lambda: _frozen([1000.0] * N_JOINTS))
 

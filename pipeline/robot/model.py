@@ -1,4 +1,5 @@
 """Load the Panda scenes for MuJoCo and the robot for Pinocchio, from the one MJCF source."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

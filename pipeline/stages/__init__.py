@@ -1,5 +1,6 @@
 """The stages of one run, in order. Each reads its inputs from the run folder and writes its outputs
 there, so DVC can chain them and a crashed stage can be rerun alone (`python -m pipeline.stages.X`)."""
+
 from __future__ import annotations
 
 import importlib

@@ -8,6 +8,7 @@ episode at a time, an `aborted` column, and franka.json saying how it went. With
 real.select_top_k set (the paper's sweep: 3), only the best k of real.select_seeds by final training
 reward are evaluated; the others get an empty table, so their real metrics are null.
 """
+
 from __future__ import annotations
 
 import json
@@ -37,8 +38,10 @@ def selection(cfg: Config, run_dir: Path, k: int | None = None) -> dict:
     for seed in cfg.real.select_seeds:
         log = run_dir.parent / f"seed{seed}" / "train.csv"
         if not log.exists():
-            raise UserError(f"real.select_top_k={k} picks the best of seeds {list(cfg.real.select_seeds)} and needs every one "
-                            f"trained; {log} is missing: train it first (python -m pipeline -m seed=... stages=[train])")
+            raise UserError(
+                f"real.select_top_k={k} picks the best of seeds {list(cfg.real.select_seeds)} and needs every one "
+                f"trained; {log} is missing: train it first (python -m pipeline -m seed=... stages=[train])"
+            )
         table = pd.read_csv(log).dropna(subset=["er_mean"])
         rewards[seed] = metrics.er_final(table) if len(table) else float("-inf")
     best = sorted(rewards, key=lambda s: (-rewards[s], s))[:k]
@@ -68,8 +71,10 @@ def evaluate_franka(cfg: Config, run_dir: Path, ask=input) -> pd.DataFrame:
 
     f = cfg.real.franka
     if f.confirm and not f.dry_run and ask is input and not is_interactive():
-        raise UserError("real.franka.confirm=true asks the operator before each move and needs a terminal; "
-                        "run it at one, or set real.franka.confirm=false to run unattended")
+        raise UserError(
+            "real.franka.confirm=true asks the operator before each move and needs a terminal; "
+            "run it at one, or set real.franka.confirm=false to run unattended"
+        )
     policy = None if f.dry_run else load_policy(cfg, run_dir)
     empty = pd.DataFrame({column: pd.Series(dtype="float64") for column in required_columns(cfg.task.name)})
     env = make_franka_env(cfg, ask=ask)
@@ -97,9 +102,11 @@ def evaluate_franka(cfg: Config, run_dir: Path, ask=input) -> pd.DataFrame:
             (run_dir / FRANKA).write_text(json.dumps(report, indent=2))
     if report["status"] == "aborted":
         write_trajectories(table, run_dir / OUTPUT)
-        raise UserError(f"eval_real on the robot stopped: {report['reason']}. Saved {len(table)} steps of "
-                        f"{report['episodes']} episodes to {run_dir / OUTPUT} (episodes {report['aborted_episodes']} "
-                        f"marked aborted); replay and metrics run on it as it is")
+        raise UserError(
+            f"eval_real on the robot stopped: {report['reason']}. Saved {len(table)} steps of "
+            f"{report['episodes']} episodes to {run_dir / OUTPUT} (episodes {report['aborted_episodes']} "
+            f"marked aborted); replay and metrics run on it as it is"
+        )
     return table
 
 
@@ -109,7 +116,9 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     if not chosen["selected"]:
         table = pd.DataFrame({column: pd.Series(dtype="float64") for column in required_columns(cfg.task.name)})
     elif cfg.real.backend == "log":
-        table = read_trajectories(cfg.real.log_path, task=cfg.task.name, action_dim=make_action_space(cfg).dim, finite=True)
+        table = read_trajectories(
+            cfg.real.log_path, task=cfg.task.name, action_dim=make_action_space(cfg).dim, finite=True
+        )
     elif cfg.real.backend == "franka":
         table = evaluate_franka(cfg, run_dir)
     else:

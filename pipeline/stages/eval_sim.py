@@ -1,5 +1,6 @@
 """Stage `eval_sim`: the trained policy in the training simulation, by the paper's protocol
 (reach: the goal grid; push: chained episodes) -> eval_sim.parquet."""
+
 from __future__ import annotations
 
 from pathlib import Path

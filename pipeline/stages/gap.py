@@ -10,6 +10,7 @@ the twin (real.backend=twin).
 
     python -m pipeline.stages.gap action_space=mi_delta_jp
 """
+
 from __future__ import annotations
 
 import json
@@ -45,34 +46,54 @@ def measure(cfg: Config, policy, sr_sim: float | None = None) -> tuple[pd.DataFr
         found = {name: values[key(name, "real")] for name in gap.METRICS}
         for name, seed in uses:
             kind, factor = kinds[name]
-            rows.append({"variant": name, "kind": kind, "factor": factor, "twin_seed": seed, **found, "evaluated_as": number})
+            rows.append(
+                {"variant": name, "kind": kind, "factor": factor, "twin_seed": seed, **found, "evaluated_as": number}
+            )
     variant_at, draw_at = {name: i for i, name in enumerate(kinds)}, {p.seed: i for i, p in enumerate(draws)}
     rows.sort(key=lambda row: (variant_at[row["variant"]], draw_at[row["twin_seed"]]))
     table = pd.DataFrame(rows, columns=COLUMNS)
     summary = gap.summarise(rows)
-    return table, {"selected": True, "draws": [p.seed for p in draws], "evaluations": int(table["evaluated_as"].nunique()),
-                   "sr_sim": sr_sim, "variants": summary, **gap.budget(summary, scene, sr_sim)}
+    return table, {
+        "selected": True,
+        "draws": [p.seed for p in draws],
+        "evaluations": int(table["evaluated_as"].nunique()),
+        "sr_sim": sr_sim,
+        "variants": summary,
+        **gap.budget(summary, scene, sr_sim),
+    }
 
 
 def run(cfg: Config, run_dir: Path, tracker) -> None:
     if cfg.real.backend != "twin":
-        raise UserError(f"the gap budget varies the twin's factors and needs real.backend=twin, not {cfg.real.backend!r}")
+        raise UserError(
+            f"the gap budget varies the twin's factors and needs real.backend=twin, not {cfg.real.backend!r}"
+        )
     if not selection(cfg, run_dir, cfg.real.gap_top_k or cfg.real.select_top_k)["selected"]:
         table, result = pd.DataFrame(columns=COLUMNS), {"selected": False}
     else:
         sim = run_dir / "eval_sim.parquet"  # where present, the ideal twin is compared with the simulation too
         sr_sim = metrics.success_rate(pd.read_parquet(sim)) if sim.exists() else None
         table, result = measure(cfg, load_policy(cfg, run_dir), sr_sim)
-    for name, write in ((CSV, lambda path: table.to_csv(path, index=False)),
-                        (JSON, lambda path: path.write_text(json.dumps(result, indent=2)))):
+    for name, write in (
+        (CSV, lambda path: table.to_csv(path, index=False)),
+        (JSON, lambda path: path.write_text(json.dumps(result, indent=2))),
+    ):
         tmp = run_dir / (name + ".tmp")
         write(tmp)
         os.replace(tmp, run_dir / name)
     if result["selected"]:
-        flat = {f"gap.{name}.{metric}": entry[metric] for name, entry in result["variants"].items()
-                for metric in gap.METRICS if entry[metric] is not None}
-        flat |= {f"gap.{name}.{k}": value for name, budget in result["factors"].items() for k, value in budget.items()
-                 if isinstance(value, float)}
+        flat = {
+            f"gap.{name}.{metric}": entry[metric]
+            for name, entry in result["variants"].items()
+            for metric in gap.METRICS
+            if entry[metric] is not None
+        }
+        flat |= {
+            f"gap.{name}.{k}": value
+            for name, budget in result["factors"].items()
+            for k, value in budget.items()
+            if isinstance(value, float)
+        }
         tracker.log_metrics(flat)
     for name in (CSV, JSON):
         tracker.log_artifacts(run_dir / name)

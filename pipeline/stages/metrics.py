@@ -6,6 +6,7 @@ A real evaluation on several twin draws (eval_real.parquet's `twin_seed`) gives 
 draw (`real_draws`), their mean (`sr_real`, ...) and their std over draws (`sr_real_std`, ...; null
 for one draw); a table without the column (real=log) is one draw.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,7 +22,15 @@ from pipeline.envs.factory import make_action_space
 from pipeline.trajectories import TWIN_SEED
 
 OUTPUT = "metrics.json"
-ARTIFACTS = ("config.yaml", "train.csv", "metrics.json", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "checkpoint.pt")
+ARTIFACTS = (
+    "config.yaml",
+    "train.csv",
+    "metrics.json",
+    "eval_sim.parquet",
+    "eval_real.parquet",
+    "replay.parquet",
+    "checkpoint.pt",
+)
 
 
 def _clean(value):
@@ -40,10 +49,16 @@ def table_metrics(table: pd.DataFrame | None, label: str, v_min, v_max) -> dict:
     """SR, ACC, ECV and NTE of one trajectory table, named by `key(metric, label)`, and ECV's breakdown."""
     if table is None:
         return {key(name, label): None for name in m.TABLE_METRICS} | {f"ecv_breakdown_{label}": None}
-    values = {"sr": m.success_rate(table), "acc_cm": m.accuracy_cm(table, successful_only=True),
-              "acc_all_cm": m.accuracy_cm(table, successful_only=False), "ecv": m.ecv(table),
-              "nte": m.nte(table, v_min, v_max)}
-    return {key(name, label): values[name] for name in m.TABLE_METRICS} | {f"ecv_breakdown_{label}": m.ecv_breakdown(table)}
+    values = {
+        "sr": m.success_rate(table),
+        "acc_cm": m.accuracy_cm(table, successful_only=True),
+        "acc_all_cm": m.accuracy_cm(table, successful_only=False),
+        "ecv": m.ecv(table),
+        "nte": m.nte(table, v_min, v_max),
+    }
+    return {key(name, label): values[name] for name in m.TABLE_METRICS} | {
+        f"ecv_breakdown_{label}": m.ecv_breakdown(table)
+    }
 
 
 def real_metrics(real: pd.DataFrame, replayed: pd.DataFrame | None, v_min, v_max) -> dict:
@@ -82,6 +97,7 @@ def over_draws(per_draw: dict) -> dict:
 def compute(run_dir: Path, v_min, v_max) -> dict:
     """Every metric of the run folder (pure in its files)."""
     run_dir = Path(run_dir)
+
     def read(name):
         # A missing file or an empty table (a seed not chosen for the real robot): no metrics from it.
         path = run_dir / name
@@ -94,10 +110,19 @@ def compute(run_dir: Path, v_min, v_max) -> dict:
     if real is None:
         out |= table_metrics(None, "real", v_min, v_max) | {"ote_rad": None, "ote_m": None}
     elif TWIN_SEED in real.columns:
-        out |= over_draws({str(seed): real_metrics(rows, replayed, v_min, v_max) for seed, rows in real.groupby(TWIN_SEED, sort=False)})
+        out |= over_draws(
+            {
+                str(seed): real_metrics(rows, replayed, v_min, v_max)
+                for seed, rows in real.groupby(TWIN_SEED, sort=False)
+            }
+        )
     else:
         out |= real_metrics(real, replayed, v_min, v_max)
-    out["er_final"] = m.er_final(train.dropna(subset=["er_mean"]), last=1) if train is not None and train["er_mean"].notna().any() else None
+    out["er_final"] = (
+        m.er_final(train.dropna(subset=["er_mean"]), last=1)
+        if train is not None and train["er_mean"].notna().any()
+        else None
+    )
     return _clean(out)
 
 

@@ -5,6 +5,7 @@ Works on the twin's output and on a `log` file alike: it needs only the trajecto
 replay simulation uses the scene's nominal box (no domain randomisation): OTE measures the gap of
 the robot's dynamics and control, not of one random draw of the box.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,9 +36,11 @@ def replay(cfg: Config, real: pd.DataFrame) -> pd.DataFrame:
         ids = episodes[first : first + n_worlds]
         rows = real[real["episode"].isin(ids)].sort_values(["episode", "step"])
         heads = rows.groupby("episode").head(1).set_index("episode").loc[ids]
-        start = EpisodeStart(heads[[f"start_q_{j}" for j in range(N_JOINTS)]].to_numpy(),
-                             heads[["goal_x", "goal_y", "goal_z"]].to_numpy(),
-                             heads[["start_obj_x", "start_obj_y", "start_obj_z"]].to_numpy() if "start_obj_x" in heads else None)
+        start = EpisodeStart(
+            heads[[f"start_q_{j}" for j in range(N_JOINTS)]].to_numpy(),
+            heads[["goal_x", "goal_y", "goal_z"]].to_numpy(),
+            heads[["start_obj_x", "start_obj_y", "start_obj_z"]].to_numpy() if "start_obj_x" in heads else None,
+        )
         steps = rows["step"].max() + 1
         recorded = np.zeros((n_worlds, steps, len(actions)))
         for i, episode in enumerate(ids):

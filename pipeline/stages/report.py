@@ -3,6 +3,7 @@
 A study-level stage (not per run): `python -m pipeline.stages.report [paths.root=...]`. It reads
 `<paths.root>/runs` and the velocity-limit sweep's roots (report.robustness_glob).
 """
+
 from __future__ import annotations
 
 import glob
@@ -19,7 +20,9 @@ def run_report(root: str, out_dir: str, robustness_glob: str) -> dict:
 
     robustness = sorted(glob.glob(robustness_glob))
     result = write_report([Path(root) / "runs"], out_dir, robustness_roots=robustness)
-    log.info("report: %d runs (%d in the velocity-limit sweep) -> %s", result["n_runs"], result["n_robustness_runs"], out_dir)
+    log.info(
+        "report: %d runs (%d in the velocity-limit sweep) -> %s", result["n_runs"], result["n_robustness_runs"], out_dir
+    )
     return result
 
 

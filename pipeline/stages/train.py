@@ -5,6 +5,7 @@ loop of collect -> GAE -> epochs of minibatch updates -> log -> checkpoint. A ki
 from its last checkpoint (the worlds' state and every RNG included, so it continues as if never
 stopped).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,8 +21,16 @@ from pipeline.config import Config, ConfigError
 from pipeline.envs.factory import make_sim_env
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.evaluation import deterministic_policy, final_success, reach_grid
-from pipeline.rl.ppo import (EpisodeStats, Progress, TrainLog, autocast, build_agent, fingerprint, resolve_precision,
-                             reward_term_means)
+from pipeline.rl.ppo import (
+    EpisodeStats,
+    Progress,
+    TrainLog,
+    autocast,
+    build_agent,
+    fingerprint,
+    resolve_precision,
+    reward_term_means,
+)
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -64,8 +73,10 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     if path.exists():
         state = checkpoint.load(path)
         if state.get("fingerprint") != fingerprint(cfg):
-            raise ConfigError(f"{run_dir} holds a checkpoint of a different setup (task, action space, controller, sim, dr, "
-                              f"seed or the simulation's state layout differ); delete the folder or choose another paths.root to start afresh")
+            raise ConfigError(
+                f"{run_dir} holds a checkpoint of a different setup (task, action space, controller, sim, dr, "
+                f"seed or the simulation's state layout differ); delete the folder or choose another paths.root to start afresh"
+            )
         actor.load_state_dict(state["actor"]), critic.load_state_dict(state["critic"])
         optimizer.load_state_dict(state["optimizer"])
         vec_env.load_state_dict(state["env"])
@@ -77,9 +88,14 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     if start_iteration >= iterations:
         return
 
-    collector = Collector(env, actor, frames_per_batch=frames_per_batch,
-                          total_frames=(iterations - start_iteration) * frames_per_batch, trust_policy=True,
-                          auto_register_policy_transforms=False)
+    collector = Collector(
+        env,
+        actor,
+        frames_per_batch=frames_per_batch,
+        total_frames=(iterations - start_iteration) * frames_per_batch,
+        trust_policy=True,
+        auto_register_policy_transforms=False,
+    )
     if start_iteration:
         # Building the collector draws from torch's RNG (it probes the policy and env): restore the RNG
         # after it, so the resumed run samples exactly what the uninterrupted one would have.
@@ -98,7 +114,11 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             for index in torch.randperm(flat.shape[0]).split(minibatch_size):
                 with autocast(precision):
                     losses = loss_module(flat[index])
-                loss = losses["loss_objective"] + losses["loss_critic"] + (losses["loss_entropy"] if "loss_entropy" in losses.keys() else 0.0)
+                loss = (
+                    losses["loss_objective"]
+                    + losses["loss_critic"]
+                    + (losses["loss_entropy"] if "loss_entropy" in losses.keys() else 0.0)
+                )
                 optimizer.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(loss_module.parameters(), ppo.max_grad_norm)
@@ -115,25 +135,43 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         if graded:
             sr_grid = evaluate_grid(actor_head)
         row = {
-            "iteration": iteration, "frames": frames,
+            "iteration": iteration,
+            "frames": frames,
             "er_mean": float(returns.mean()) if episodes else float("nan"),
             "er_std": float(returns.std()) if episodes > 1 else float("nan"),
             "success": float(successes.mean()) if episodes else float("nan"),
             "sr_grid": sr_grid if graded else float("nan"),
-            "episodes": episodes, "unstable": vec_env.unstable_total, "object_lost": vec_env.object_lost_total,
-            "loss_objective": float(losses["loss_objective"].detach()), "loss_critic": float(losses["loss_critic"].detach()),
-            "seconds": seconds, "frames_per_s": frames_per_batch / max(elapsed, 1e-9), "precision": precision,
+            "episodes": episodes,
+            "unstable": vec_env.unstable_total,
+            "object_lost": vec_env.object_lost_total,
+            "loss_objective": float(losses["loss_objective"].detach()),
+            "loss_critic": float(losses["loss_critic"].detach()),
+            "seconds": seconds,
+            "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
+            "precision": precision,
         } | reward_term_means(batch, reward_names)
         train_log.append(row)
-        logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [f"reward_{n}" for n in reward_names]
+        logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [
+            f"reward_{n}" for n in reward_names
+        ]
         tracker.log_metrics({k: row[k] for k in logged}, step=frames)
         progress.update(frames, frames_per_batch, row["er_mean"], row["success"], sr_grid)
         if iteration % train.checkpoint_every == 0 or iteration == iterations:
-            checkpoint.save(path, {
-                "actor": actor.state_dict(), "critic": critic.state_dict(), "optimizer": optimizer.state_dict(),
-                "env": vec_env.state_dict(), "torch_rng": torch.get_rng_state(), "returns": stats.returns,
-                "iteration": iteration, "frames": frames, "seconds": seconds, "fingerprint": fingerprint(cfg),
-            })
+            checkpoint.save(
+                path,
+                {
+                    "actor": actor.state_dict(),
+                    "critic": critic.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "env": vec_env.state_dict(),
+                    "torch_rng": torch.get_rng_state(),
+                    "returns": stats.returns,
+                    "iteration": iteration,
+                    "frames": frames,
+                    "seconds": seconds,
+                    "fingerprint": fingerprint(cfg),
+                },
+            )
     progress.close()
     collector.shutdown()
     vec_env.close()

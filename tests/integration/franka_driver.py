@@ -5,6 +5,7 @@ franky-sim binds its UDP socket to 0.0.0.0, so only a namespace whose sole inter
 keeps it off the machine's network. Usage: franka_driver.py ROOT CHECKPOINT_RUN OUT.json
 Writes one entry per scenario: what eval_real said, and the robot's joints before and after.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,19 +21,33 @@ from pathlib import Path
 import numpy as np
 
 HOST = "127.0.0.1"
-BASE = ["tracking=none", "real=franka", f"real.franka.host={HOST}", "real.franka.realtime=ignore",
-        "real.franka.confirm=false", "real.franka.start_speed=0.5", "eval.episodes=2", "eval.n_envs=1",
-        "real.franka.connection_timeout_s=10",  # a loaded machine can starve the simulator for a while; libfranka times out first
-        "task.episode_steps=20", "train.progress=none", "train.torch_threads=1"]
+BASE = [
+    "tracking=none",
+    "real=franka",
+    f"real.franka.host={HOST}",
+    "real.franka.realtime=ignore",
+    "real.franka.confirm=false",
+    "real.franka.start_speed=0.5",
+    "eval.episodes=2",
+    "eval.n_envs=1",
+    "real.franka.connection_timeout_s=10",  # a loaded machine can starve the simulator for a while; libfranka times out first
+    "task.episode_steps=20",
+    "train.progress=none",
+    "train.torch_threads=1",
+]
 
 
 class Sim:
     """franky-sim's server (MuJoCo) in a child process, bound to 127.0.0.1."""
 
     def __init__(self):
-        code = ("import sys; sys.argv = ['franky-sim', '--hostname', '127.0.0.1', '-s', 'mujoco']; "
-                "from franky_sim.run_server import main; main()")
-        self.process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        code = (
+            "import sys; sys.argv = ['franky-sim', '--hostname', '127.0.0.1', '-s', 'mujoco']; "
+            "from franky_sim.run_server import main; main()"
+        )
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
         deadline = time.monotonic() + 60
         for line in self.process.stdout:
             if "Connect to the server" in line:
@@ -57,8 +72,15 @@ def joints() -> list[float]:
     return q
 
 
-def scenario(name: str, root: Path, checkpoint: Path, extra: list[str], stages: list[str], policy_hook=None,
-             after_abort: list[str] = ()) -> dict:
+def scenario(
+    name: str,
+    root: Path,
+    checkpoint: Path,
+    extra: list[str],
+    stages: list[str],
+    policy_hook=None,
+    after_abort: list[str] = (),
+) -> dict:
     from omegaconf import open_dict  # noqa: F401  (hydra's compose is imported by pipeline.compose)
 
     from pipeline import evaluation
@@ -103,11 +125,14 @@ def main() -> None:
                     if next(calls) == k:
                         os.kill(os.getpid(), signal.SIGINT)  # the operator's Ctrl-C, delivered to the main thread
                     return policy(obs)
+
                 return act
+
             return hook
 
-        results["ctrl_c"] = scenario("ctrl_c", root, checkpoint, [], ["eval_real"], interrupt_at(25),
-                                     after_abort=["replay", "metrics"])
+        results["ctrl_c"] = scenario(
+            "ctrl_c", root, checkpoint, [], ["eval_real"], interrupt_at(25), after_abort=["replay", "metrics"]
+        )
 
         # A check that fails midway: joint 1 turns at full speed, which carries the tool out of a box
         # whose +y face is 3 cm from the start (task.init_noise=0: the start is q_def).
@@ -120,11 +145,17 @@ def main() -> None:
                 action = np.zeros((len(obs), 7))
                 action[:, 0] = 1.0
                 return action
+
             return act
 
-        results["workspace"] = scenario("workspace", root, checkpoint,
-                                        ["task.init_noise=0", f"real.franka.workspace_max=[0.85,{y0 + 0.03},0.9]"],
-                                        ["eval_real"], sweep)
+        results["workspace"] = scenario(
+            "workspace",
+            root,
+            checkpoint,
+            ["task.init_noise=0", f"real.franka.workspace_max=[0.85,{y0 + 0.03},0.9]"],
+            ["eval_real"],
+            sweep,
+        )
         results["workspace"]["y0"] = y0
 
         def kill_at(k):
@@ -135,7 +166,9 @@ def main() -> None:
                     if next(calls) == k:
                         sim.kill()  # the robot's side goes away: no more state from it
                     return policy(obs)
+
                 return act
+
             return hook
 
         results["lost_connection"] = scenario("lost_connection", root, checkpoint, [], ["eval_real"], kill_at(5))

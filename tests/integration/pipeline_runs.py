@@ -1,5 +1,6 @@
 """Helpers of the end-to-end integration tests (not a test module): tiny budgets and the command line
 in a subprocess, the way a user runs it."""
+
 from __future__ import annotations
 
 import contextlib
@@ -12,20 +13,43 @@ from pathlib import Path
 
 #: A few seconds per run (the budgets are overridden, never edited).
 TINY = [
-    "train.frames=2048", "task.ppo.n_envs=16", "task.ppo.steps_per_env=16", "task.ppo.minibatches=2",
-    "task.ppo.epochs=1", "eval.episodes=4", "eval.n_envs=4", "task.episode_steps=20",
-    "train.eval_every=1", "train.checkpoint_every=1", "train.progress=none", "train.torch_threads=1",
+    "train.frames=2048",
+    "task.ppo.n_envs=16",
+    "task.ppo.steps_per_env=16",
+    "task.ppo.minibatches=2",
+    "task.ppo.epochs=1",
+    "eval.episodes=4",
+    "eval.n_envs=4",
+    "task.episode_steps=20",
+    "train.eval_every=1",
+    "train.checkpoint_every=1",
+    "train.progress=none",
+    "train.torch_threads=1",
 ]
-RUN_FILES = ("config.yaml", "checkpoint.pt", "train.csv", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "metrics.json")
+RUN_FILES = (
+    "config.yaml",
+    "checkpoint.pt",
+    "train.csv",
+    "eval_sim.parquet",
+    "eval_real.parquet",
+    "replay.parquet",
+    "metrics.json",
+)
 TRAIN_FILES = ("config.yaml", "checkpoint.pt", "train.csv")
 
 
-def cli(args: list[str], cwd: Path, module: str = "pipeline", timeout: float = 300, env: dict | None = None,
-        ) -> subprocess.CompletedProcess:
+def cli(
+    args: list[str],
+    cwd: Path,
+    module: str = "pipeline",
+    timeout: float = 300,
+    env: dict | None = None,
+) -> subprocess.CompletedProcess:
     """`python -m <module> <args>` in cwd; stdout and stderr captured as text."""
     environment = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
-    return subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=environment)
+    return subprocess.run(
+        [sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=environment
+    )
 
 
 def cli_in_process(args: list[str], stage: str | None = None) -> subprocess.CompletedProcess:
@@ -54,8 +78,13 @@ def cli_in_process(args: list[str], stage: str | None = None) -> subprocess.Comp
 def popen(args: list[str], cwd: Path, log: Path, module: str = "pipeline") -> subprocess.Popen:
     """The same, started in the background; output to a log file."""
     handle = open(log, "w")
-    return subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, stdout=handle, stderr=subprocess.STDOUT,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args],
+        cwd=cwd,
+        stdout=handle,
+        stderr=subprocess.STDOUT,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
 
 
 def output(result: subprocess.CompletedProcess) -> str:

@@ -1,13 +1,14 @@
 """The command line as users type it (README: Commands), in subprocesses: both `+action_space=X` and
 `action_space=X`, `stages=[...]`, every stage module alone, and bad input refused before any work."""
+
 from __future__ import annotations
 
 import pytest
 from omegaconf import OmegaConf
+from pipeline_runs import RUN_FILES, TINY, TRAIN_FILES, cli, output, present
 
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.stages import ORDER, OUTPUTS
-from pipeline_runs import RUN_FILES, TINY, TRAIN_FILES, cli, output, present
 
 pytestmark = pytest.mark.integration
 
@@ -26,8 +27,16 @@ def test_plus_form_runs_every_stage(tmp_path):
     assert present(run_dir) == set(RUN_FILES), output(result)
     assert OmegaConf.load(run_dir / "config.yaml").action_space.name == SPACE
     # It ends with its summary: our numbers beside the paper's, the run folder, how to see it in MLflow.
-    summary = result.stdout[result.stdout.index(f"reach/{SPACE}/seed0: ours beside the paper's"):]
-    for line in ("SR (sim) [%]", "SR (real) [%]", "ACC (real) [cm]", "ECV (sim) [%]", "NTE (sim)", "NTE (real)", "OTE [rad]"):
+    summary = result.stdout[result.stdout.index(f"reach/{SPACE}/seed0: ours beside the paper's") :]
+    for line in (
+        "SR (sim) [%]",
+        "SR (real) [%]",
+        "ACC (real) [cm]",
+        "ECV (sim) [%]",
+        "NTE (sim)",
+        "NTE (real)",
+        "OTE [rad]",
+    ):
         assert line in summary, summary
     assert "97 ± 5" in summary  # the paper's real SR of OIΔJV on reach
     assert f"Run folder: {run_dir}" in summary and "MLflow: off (tracking=none)" in summary, summary
@@ -36,7 +45,9 @@ def test_plus_form_runs_every_stage(tmp_path):
 
 def test_plain_form_with_train_stage_only(tmp_path):
     root = tmp_path / "out"
-    result = cli([f"action_space={SPACE}", "stages=[train]", f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path)
+    result = cli(
+        [f"action_space={SPACE}", "stages=[train]", f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path
+    )
     assert result.returncode == 0, output(result)
     run_dir = _run_dir(root)
     assert present(run_dir) == set(TRAIN_FILES), output(result)  # train's outputs, no other stage's
@@ -54,12 +65,17 @@ def test_stage_modules_run_alone(tmp_path):
     expected: set[str] = set()
     for name in ORDER:
         before = {f: (run_dir / f).stat().st_mtime_ns for f in expected - {"config.yaml"}}
-        result = cli([f"+action_space={SPACE}", f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path,
-                     module=f"pipeline.stages.{name}")
+        result = cli(
+            [f"+action_space={SPACE}", f"paths.root={root}", "tracking=none", *TINY],
+            cwd=tmp_path,
+            module=f"pipeline.stages.{name}",
+        )
         assert result.returncode == 0, f"stage {name}: {output(result)}"
         expected |= outputs[name]
         assert present(run_dir, set().union(*outputs.values())) == expected, f"after stage {name}"
-        assert {f: (run_dir / f).stat().st_mtime_ns for f in before} == before, f"stage {name} rewrote an earlier stage's file"
+        assert {f: (run_dir / f).stat().st_mtime_ns for f in before} == before, (
+            f"stage {name} rewrote an earlier stage's file"
+        )
 
 
 BAD_INPUT = {
@@ -74,18 +90,23 @@ BAD_INPUT = {
 
 # Every bad input through `python -m pipeline`; the stage modules share the entry point: one of each kind there.
 BAD_CASES = [(case, "pipeline") for case in BAD_INPUT] + [
-    (case, "pipeline.stages.train") for case in ("unknown-action-space", "negative-stiffness", "velocity-fraction")]
+    (case, "pipeline.stages.train") for case in ("unknown-action-space", "negative-stiffness", "velocity-fraction")
+]
 
 
 @pytest.mark.parametrize("case,module", BAD_CASES, ids=[f"{m}-{c}" for c, m in BAD_CASES])
 def test_bad_input_fails_before_any_work(tmp_path, case, module):
     override, words = BAD_INPUT[case]
     root = tmp_path / "out"
-    result = cli([*override.split(" "), f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path, module=module, timeout=120)
+    result = cli(
+        [*override.split(" "), f"paths.root={root}", "tracking=none", *TINY], cwd=tmp_path, module=module, timeout=120
+    )
     assert result.returncode == 2, output(result)
     text = result.stdout + result.stderr
     missing = [w for w in words if w not in text]
     assert not missing, f"the message lacks {missing}: {output(result)}"
     assert "Traceback" not in text, output(result)  # a plain message, not a crash
-    assert len(result.stderr.strip().splitlines()) == 1, output(result)  # one line (tests/integration/test_user_errors.py: every kind)
+    assert len(result.stderr.strip().splitlines()) == 1, output(
+        result
+    )  # one line (tests/integration/test_user_errors.py: every kind)
     assert not root.exists(), f"files were written before the input was checked: {sorted(map(str, root.rglob('*')))}"

@@ -3,6 +3,7 @@
 seeds, tiny budgets set in params.yaml), which runs every stage, reruns nothing when nothing changed
 and only the affected stages when a parameter changes; metrics and plots show. No `dvc init` here:
 the clone has the committed `.dvc/`."""
+
 from __future__ import annotations
 
 import json
@@ -14,7 +15,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from pipeline_runs import TINY
 
 pytestmark = pytest.mark.integration
@@ -27,7 +27,9 @@ DVC_FILES = [".dvc/.gitignore", ".dvc/config", ".dvcignore", "dvc.yaml", "params
 def dvc(args, cwd, timeout=900):
     """`dvc <args>` as a user runs it from an activated .venv (the stages call `python`)."""
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}", DVC_NO_ANALYTICS="1")
-    result = subprocess.run([str(BIN / "dvc"), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+    result = subprocess.run(
+        [str(BIN / "dvc"), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
+    )
     assert result.returncode == 0, f"dvc {' '.join(args)}\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
     return result.stdout + result.stderr
 
@@ -38,7 +40,10 @@ def git(args, cwd) -> str:
 
 def working_edits() -> list[str]:
     """Tracked files the working tree changed and files it added (not ignored)."""
-    return git(["diff", "--name-only", "HEAD"], REPO).split() + git(["ls-files", "--others", "--exclude-standard"], REPO).split()
+    return (
+        git(["diff", "--name-only", "HEAD"], REPO).split()
+        + git(["ls-files", "--others", "--exclude-standard"], REPO).split()
+    )
 
 
 def clone(dest: Path) -> Path:
@@ -94,8 +99,13 @@ def project(tmp_path_factory):
     """A clone with smoke-scale params: reach x jv x 5 seeds, then `dvc repro`."""
     root = clone(tmp_path_factory.mktemp("dvc") / "clone")
     params = yaml.safe_load((root / "params.yaml").read_text())
-    params["study"] |= {"tasks": ["reach"], "action_spaces": ["jv"], "eval_episodes": 2,
-                        "tracking": False, "overrides": " ".join(o for o in TINY if not o.startswith("eval.episodes="))}
+    params["study"] |= {
+        "tasks": ["reach"],
+        "action_spaces": ["jv"],
+        "eval_episodes": 2,
+        "tracking": False,
+        "overrides": " ".join(o for o in TINY if not o.startswith("eval.episodes=")),
+    }
     (root / "params.yaml").write_text(yaml.safe_dump(params))
     first = dvc(["repro"], root)
     return root, first
@@ -105,15 +115,29 @@ def test_repro_runs_every_stage(project):
     root, log = project
     for seed in range(5):
         run = root / "outputs" / "runs" / "reach" / "jv" / f"seed{seed}"
-        for name in ("checkpoint.pt", "train.csv", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "metrics.json",
-                     "gap.csv", "gap.json"):
+        for name in (
+            "checkpoint.pt",
+            "train.csv",
+            "eval_sim.parquet",
+            "eval_real.parquet",
+            "replay.parquet",
+            "metrics.json",
+            "gap.csv",
+            "gap.json",
+        ):
             assert (run / name).is_file(), (run / name, log[-3000:])
     assert (root / "outputs" / "report" / "table.md").is_file()
     # The best 3 of 5 went to the real robot: exactly 3 seeds have real metrics.
-    real = [json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "metrics.json").read_text())["sr_real"] for s in range(5)]
+    real = [
+        json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "metrics.json").read_text())["sr_real"]
+        for s in range(5)
+    ]
     assert sum(v is not None for v in real) == 3, real
     # The gap budget for the best of them (study.gap_top_k = 1).
-    gaps = [json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "gap.json").read_text())["selected"] for s in range(5)]
+    gaps = [
+        json.loads((root / "outputs" / "runs" / "reach" / "jv" / f"seed{s}" / "gap.json").read_text())["selected"]
+        for s in range(5)
+    ]
     assert sum(gaps) == 1, gaps
     # Nothing of the run lands in git: outputs/ is ignored, so DVC adds no .gitignore of its own.
     status = git(["status", "--porcelain", "--untracked-files=all"], root).splitlines()

@@ -1,5 +1,6 @@
 """The batched environment and its TorchRL wrapper on short simulations: specs, per-world episodes,
 seeding, finiteness under random actions, and recovery of a world whose physics blew up."""
+
 from __future__ import annotations
 
 import functools
@@ -30,7 +31,7 @@ def _mujoco_log_elsewhere(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _config(task: str, space: str, *overrides: str):
     return load_config([f"task={task}", f"action_space={space}", *overrides])
 
@@ -46,10 +47,15 @@ def _actions(seed: int, steps: int, n: int, dim: int) -> np.ndarray:
 def _world_snapshot(env, i: int) -> dict:
     """Everything that belongs to world i."""
     snapshot = {
-        "state": env.backend.state[i].copy(), "q_d": env.backend.targets.q_d[i].copy(),
-        "applied_tau": env.backend.applied_tau[i].copy(), "goal": env.goal[i].copy(), "steps": env.steps[i].copy(),
-        "obs": env.obs[i].copy(), "previous_action": env.previous_action[i].copy(),
-        "target": env.action_space.integrator.previous[i].copy(), "fb_q": env.fb.q[i].copy(),
+        "state": env.backend.state[i].copy(),
+        "q_d": env.backend.targets.q_d[i].copy(),
+        "applied_tau": env.backend.applied_tau[i].copy(),
+        "goal": env.goal[i].copy(),
+        "steps": env.steps[i].copy(),
+        "obs": env.obs[i].copy(),
+        "previous_action": env.previous_action[i].copy(),
+        "target": env.action_space.integrator.previous[i].copy(),
+        "fb_q": env.fb.q[i].copy(),
     }
     if env.randomization is not None:
         snapshot["friction"] = env.backend.per_world("geom_friction")[i].copy()
@@ -112,9 +118,14 @@ def test_a_partial_reset_measures_the_reset_worlds_and_keeps_the_others(space):
         mask = np.array([False, True, False, True])
         env.reset(mask)
         measured = env._feedback()
-        for got, want in [(env.fb.q, measured.q), (env.fb.dq, measured.dq), (env.fb.tau, measured.tau),
-                          (env.fb.ee.position, measured.ee.position), (env.fb.ee.rotation, measured.ee.rotation),
-                          (env.fb.ee.jacobian, measured.ee.jacobian)]:
+        for got, want in [
+            (env.fb.q, measured.q),
+            (env.fb.dq, measured.dq),
+            (env.fb.tau, measured.tau),
+            (env.fb.ee.position, measured.ee.position),
+            (env.fb.ee.rotation, measured.ee.rotation),
+            (env.fb.ee.jacobian, measured.ee.jacobian),
+        ]:
             np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(env.obs, env.task.observe(env._world(measured)))
         target = env.action_space.integrator.previous
@@ -257,7 +268,9 @@ def test_torchrl_rollout_resets_done_worlds():
         rollout = env.rollout(10, break_when_any_done=False)
         done = rollout["next", "done"].squeeze(-1).numpy()  # (N, steps)
         np.testing.assert_array_equal(done.any(axis=0), [False, False, False, True] * 2 + [False, False])
-        assert not rollout["next", "terminated"].any() and torch.equal(rollout["next", "truncated"], rollout["next", "done"])
+        assert not rollout["next", "terminated"].any() and torch.equal(
+            rollout["next", "truncated"], rollout["next", "done"]
+        )
         assert torch.isfinite(rollout["next", "observation"]).all() and torch.isfinite(rollout["next", "reward"]).all()
     finally:
         env.vec_env.close()

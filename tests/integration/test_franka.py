@@ -11,6 +11,7 @@ What franky-sim does not model, so nothing here asserts it: reflexes and libfran
 limiter for position motions (its q_d/dq_d echo the command's finite differences), friction,
 sensor noise and the real-time timing (it steps as fast as its Python loop does).
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -23,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from pipeline_runs import TINY
 
 from pipeline.cli import run_stages
 from pipeline.compose import compose_config
 from pipeline.robot.limits import N_JOINTS
-from pipeline_runs import TINY
 
 pytestmark = pytest.mark.integration
 
@@ -48,7 +49,9 @@ def _why_not() -> str | None:
         return "no `unshare`/`ip` to make a network namespace for franky-sim"
     probe = subprocess.run(["unshare", "--net", "--", "ip", "link", "set", "lo", "up"], capture_output=True, text=True)
     if probe.returncode != 0:
-        return f"cannot create a network namespace for franky-sim (needs root or user namespaces): {probe.stderr.strip()}"
+        return (
+            f"cannot create a network namespace for franky-sim (needs root or user namespaces): {probe.stderr.strip()}"
+        )
     return None
 
 
@@ -64,8 +67,9 @@ def scenarios(tmp_path_factory):
     trained = run_stages(compose_config([f"paths.root={root / 'train'}", "tracking=none", *TINY]), ["train"])
     out = root / "scenarios.json"
     command = f"ip link set lo up && exec {sys.executable} {DRIVER} {root} {trained} {out}"
-    result = subprocess.run(["unshare", "--net", "--", "sh", "-c", command], capture_output=True, text=True, timeout=900,
-                            cwd=root)
+    result = subprocess.run(
+        ["unshare", "--net", "--", "sh", "-c", command], capture_output=True, text=True, timeout=900, cwd=root
+    )
     assert out.exists(), f"the driver wrote nothing:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}"
     found = json.loads(out.read_text())
     assert "crash" not in found, found.get("crash")

@@ -1,6 +1,7 @@
 """The Gymnasium environments (pipeline/gym): Gymnasium's env checker on all 26 (task, space) pairs,
 the pipeline's own steps bit for bit, episode ends as the TorchRL env has them, the batched VectorEnv's
 autoreset modes, the options, the twin, and Stable-Baselines3 PPO training through them."""
+
 from __future__ import annotations
 
 import warnings
@@ -56,13 +57,17 @@ def test_the_ids_register_on_import_and_by_module_prefix():
     env.close()
 
 
-@pytest.mark.parametrize("task,space", [("reach", "jv"), ("reach", "cp"), ("push", "mi_delta_jv"), ("push", "jt"), ("reach", "oi_delta_cv")])
+@pytest.mark.parametrize(
+    "task,space", [("reach", "jv"), ("reach", "cp"), ("push", "mi_delta_jv"), ("push", "jt"), ("reach", "oi_delta_cv")]
+)
 def test_steps_are_the_pipelines_bit_for_bit(task, space):
     """The single env (its fast paths included) against the pipeline's batched env with one world: the
     same observations, rewards, success, constraint flags and episode ends over several episodes."""
     overrides = ["task.episode_steps=25"]
     env = PandaEnv(task, space, seed=3, overrides=overrides)
-    reference = make_sim_env(load_config([f"task={task}", f"action_space={space}", "seed=3", *overrides]), 1, 3, track_constraints=True)
+    reference = make_sim_env(
+        load_config([f"task={task}", f"action_space={space}", "seed=3", *overrides]), 1, 3, track_constraints=True
+    )
     try:
         rng = np.random.default_rng(0)
         obs, _ = env.reset(seed=11)
@@ -122,11 +127,21 @@ def test_a_world_that_blows_up_truncates_with_a_finite_observation():
 
 
 def test_options_reach_the_pipeline_config():
-    env = gym.make(_id("push"), action_space="oi_delta_jv", dr=False, seed=4,
-                   overrides=["task.episode_steps=7", "action_space.velocity_fraction=0.3"])
+    env = gym.make(
+        _id("push"),
+        action_space="oi_delta_jv",
+        dr=False,
+        seed=4,
+        overrides=["task.episode_steps=7", "action_space.velocity_fraction=0.3"],
+    )
     try:
         cfg = env.unwrapped.config
-        assert (cfg.dr.enabled, cfg.seed, cfg.task.episode_steps, cfg.action_space.velocity_fraction) == (False, 4, 7, 0.3)
+        assert (cfg.dr.enabled, cfg.seed, cfg.task.episode_steps, cfg.action_space.velocity_fraction) == (
+            False,
+            4,
+            7,
+            0.3,
+        )
         assert env.unwrapped.vec.randomization is None
         env.reset()
         steps = 1
@@ -172,8 +187,13 @@ def test_the_twin_env_steps_the_twin_backend():
 
 # The batched VectorEnv -----------------------------------------------------------------------------------
 def _vector(mode=AutoresetMode.NEXT_STEP, n=4, steps=3) -> PandaVectorEnv:
-    envs = gym.make_vec(_id("reach"), num_envs=n, vectorization_mode="vector_entry_point",
-                        overrides=[f"task.episode_steps={steps}"], autoreset_mode=mode)
+    envs = gym.make_vec(
+        _id("reach"),
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        overrides=[f"task.episode_steps={steps}"],
+        autoreset_mode=mode,
+    )
     assert isinstance(envs, PandaVectorEnv) and envs.vec.n_worlds == n and envs.metadata["autoreset_mode"] == mode
     return envs
 

@@ -2,6 +2,7 @@
 job is one run named <task>/<action_space>/seed<k> nested under the sweep's parent run, with the
 resolved config as params, ER as a step metric over frames, the final metrics and the run folder as
 artifacts. A job that fails ends its MLflow run FAILED and the other jobs still finish."""
+
 from __future__ import annotations
 
 import json
@@ -10,7 +11,6 @@ import shutil
 import pandas as pd
 import pytest
 from mlflow.tracking import MlflowClient
-
 from pipeline_runs import RUN_FILES, TINY, cli, output
 
 pytestmark = pytest.mark.integration
@@ -43,8 +43,20 @@ def sweep(tmp_path_factory):
     """One multirun of 4 jobs, 4 at a time, into one SQLite store."""
     tmp = tmp_path_factory.mktemp("mlflow_sweep")
     uri = f"sqlite:///{tmp / 'mlflow.db'}"
-    result = cli(["-m", f"action_space={','.join(SPACES)}", "seed=0", "hydra.launcher.n_jobs=4", f"tracking.uri={uri}",
-                  f"paths.root={tmp / 'out'}", "sim.n_threads=1", *TINY], cwd=tmp, timeout=420)
+    result = cli(
+        [
+            "-m",
+            f"action_space={','.join(SPACES)}",
+            "seed=0",
+            "hydra.launcher.n_jobs=4",
+            f"tracking.uri={uri}",
+            f"paths.root={tmp / 'out'}",
+            "sim.n_threads=1",
+            *TINY,
+        ],
+        cwd=tmp,
+        timeout=420,
+    )
     assert result.returncode == 0, output(result)
     return tmp, uri, result
 
@@ -105,10 +117,23 @@ def test_failed_job_is_marked_failed_and_others_finish(sweep, tmp_path):
     logs = tmp_path / "logs"
     logs.mkdir()
     shutil.copy(src / "out" / "runs" / "reach" / "jv" / "seed0" / "eval_real.parquet", logs / "jv.parquet")
-    result = cli(["-m", "action_space=jv,cv", "hydra.launcher.n_jobs=2", "stages=[eval_real,replay,metrics]",
-                  "real=log", f"real.log_path={logs}/${{action_space.name}}.parquet",
-                  f"tracking.uri={uri}", "tracking.experiment=failing", f"paths.root={tmp_path / 'out'}",
-                  "sim.n_threads=1", *TINY], cwd=tmp_path, timeout=300)
+    result = cli(
+        [
+            "-m",
+            "action_space=jv,cv",
+            "hydra.launcher.n_jobs=2",
+            "stages=[eval_real,replay,metrics]",
+            "real=log",
+            f"real.log_path={logs}/${{action_space.name}}.parquet",
+            f"tracking.uri={uri}",
+            "tracking.experiment=failing",
+            f"paths.root={tmp_path / 'out'}",
+            "sim.n_threads=1",
+            *TINY,
+        ],
+        cwd=tmp_path,
+        timeout=300,
+    )
     client = MlflowClient(uri)
     parents, children = _runs(client, "failing")
     status = {r.info.run_name: r.info.status for r in children}
@@ -125,7 +150,10 @@ def test_failed_job_is_marked_failed_and_others_finish(sweep, tmp_path):
     assert finished["ote_rad"] == pytest.approx(original["ote_rad"], rel=1e-9)
     assert not (tmp_path / "out" / "runs" / "reach" / "cv" / "seed0" / "metrics.json").exists()
     # The summary at the end: both runs, the failed one with why, and the command that shows them.
-    summary = result.stdout[result.stdout.index("2 runs, 1 failed"):]
+    summary = result.stdout[result.stdout.index("2 runs, 1 failed") :]
     assert "reach/jv/seed0  ok" in summary and "reach/cv/seed0  FAILED" in summary, summary
-    assert f"reach/cv/seed0: error: real.log_path={logs}/cv.parquet: trajectory file {logs}/cv.parquet does not exist" in summary
+    assert (
+        f"reach/cv/seed0: error: real.log_path={logs}/cv.parquet: trajectory file {logs}/cv.parquet does not exist"
+        in summary
+    )
     assert f"mlflow ui --backend-store-uri {uri}" in summary, summary

@@ -4,6 +4,7 @@ hard as the arm can stays on the table, and a box that leaves the table ends its
 Issue 10 saw boxes of a trained jv policy flung 0.7-1.2 m high and 62-72 m away; the cause was the
 randomised box mass written without MuJoCo's derived constants (docs/physics.md).
 """
+
 from __future__ import annotations
 
 import functools
@@ -33,7 +34,7 @@ def _mujoco_log_elsewhere(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _config(*overrides: str):
     return load_config(["task=push", "action_space=jv", "task.init_noise=0", *overrides])
 
@@ -86,7 +87,11 @@ def test_the_box_stays_on_the_table_when_the_arm_presses_it_down_and_drags_it():
         rest = env.backend.qpos[:, N_JOINTS + 2].copy()
         np.testing.assert_allclose(rest, HALF, atol=1e-3)
         z, v = {}, {}
-        for phase, seconds, target_z, dx in (("above", 0.5, 0.15, 0.0), ("press", 1.0, -0.05, 0.0), ("drag", 1.0, -0.05, 0.25)):
+        for phase, seconds, target_z, dx in (
+            ("above", 0.5, 0.15, 0.0),
+            ("press", 1.0, -0.05, 0.0),
+            ("drag", 1.0, -0.05, 0.25),
+        ):
             target = boxes + [dx, 0.0, 0.0]
             target[:, 2] = target_z
             heights, speeds = [], []
@@ -110,8 +115,12 @@ def test_the_box_stays_on_the_table_when_the_arm_presses_it_down_and_drags_it():
         env.close()
 
 
-OFF_TABLE = {"over_the_side": [0.45, 0.85, HALF], "below_the_top": [0.5, 0.0, -0.07],
-             "launched": [0.5, 0.0, HEIGHT_BOUND + 0.01], "over_the_back": [-0.2, 0.0, HALF]}
+OFF_TABLE = {
+    "over_the_side": [0.45, 0.85, HALF],
+    "below_the_top": [0.5, 0.0, -0.07],
+    "launched": [0.5, 0.0, HEIGHT_BOUND + 0.01],
+    "over_the_back": [-0.2, 0.0, HALF],
+}
 
 
 @pytest.mark.parametrize("where", OFF_TABLE)

@@ -1,5 +1,6 @@
 """The real robot: the twin is seeded and deterministic, its dynamics are not the training
 simulation's, and the `log` backend computes OTE from recorded trajectories exactly as for the twin."""
+
 from __future__ import annotations
 
 import json
@@ -8,13 +9,13 @@ import shutil
 import numpy as np
 import pandas as pd
 import pytest
+from pipeline_runs import TINY
 
-from pipeline.runner import run_stages
 from pipeline.compose import compose_config, load_config
 from pipeline.envs.factory import make_sim_env, make_twin_env
 from pipeline.evaluation import run_episodes
 from pipeline.robot.limits import N_JOINTS
-from pipeline_runs import TINY
+from pipeline.runner import run_stages
 
 pytestmark = pytest.mark.integration
 
@@ -59,7 +60,9 @@ def test_twin_is_seeded_and_deterministic(twin_run, tmp_path):
     assert list(first["twin_seed"].unique()) == seeds and len(seeds) >= 3
     per_draw = [first[first["twin_seed"] == seed].reset_index(drop=True) for seed in seeds]
     alone = _eval_real_elsewhere(twin_run, tmp_path / "alone", f"real.twin.seeds=[{seeds[1]}]")
-    pd.testing.assert_frame_equal(alone, per_draw[1].assign(episode=per_draw[1]["episode"] - per_draw[1]["episode"].min()))
+    pd.testing.assert_frame_equal(
+        alone, per_draw[1].assign(episode=per_draw[1]["episode"] - per_draw[1]["episode"].min())
+    )
     # The seed matters: another draw of the dynamics errors gives another trajectory.
     assert np.abs(per_draw[1][Q].to_numpy() - per_draw[0][Q].to_numpy()).max() > 1e-4
 
@@ -73,9 +76,16 @@ def _open_loop(env, actions, start):
 
 
 NOISELESS = ["real.twin.q_noise=0", "real.twin.dq_noise=0"]
-NOMINAL = ["real.twin.mass_error=0", "real.twin.inertia_error=0", "real.twin.com_error=0",
-           "real.twin.coulomb_friction=[0,0,0,0,0,0,0]", "real.twin.viscous_friction=[0,0,0,0,0,0,0]",
-           "real.twin.armature=0.1", "real.twin.delay_ms=0", "real.twin.safety.enabled=false"]
+NOMINAL = [
+    "real.twin.mass_error=0",
+    "real.twin.inertia_error=0",
+    "real.twin.com_error=0",
+    "real.twin.coulomb_friction=[0,0,0,0,0,0,0]",
+    "real.twin.viscous_friction=[0,0,0,0,0,0,0]",
+    "real.twin.armature=0.1",
+    "real.twin.delay_ms=0",
+    "real.twin.safety.enabled=false",
+]
 
 
 def test_twin_dynamics_differ_from_training_sim():
@@ -102,7 +112,9 @@ def test_twin_dynamics_differ_from_training_sim():
     # Part of the gap is the dynamics errors themselves: without them (and without the safety layer),
     # the twin's trajectory is another one.
     nominal_twin = make_twin_env(load_config(["tracking=none", *NOISELESS, *NOMINAL]), 1, seed=0)
-    perturbed_twin = make_twin_env(load_config(["tracking=none", *NOISELESS, "real.twin.safety.enabled=false"]), 1, seed=0)
+    perturbed_twin = make_twin_env(
+        load_config(["tracking=none", *NOISELESS, "real.twin.safety.enabled=false"]), 1, seed=0
+    )
     q_nominal, q_perturbed = _open_loop(nominal_twin, actions, start), _open_loop(perturbed_twin, actions, start)
     assert np.abs(q_perturbed - q_nominal).mean() > 2e-4  # ~1e-3 seen; the encoder resolution is 1e-4 rad
     for env in (sim, nominal_twin, perturbed_twin):
@@ -161,8 +173,9 @@ def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
     shutil.copy(run_dir / "eval_real.parquet", recorded)
 
     root = tmp_path / "from_log"
-    log_dir = run_stages(compose_config(_overrides(root, "real=log", f"real.log_path={recorded}")),
-                         ["eval_real", "replay", "metrics"])
+    log_dir = run_stages(
+        compose_config(_overrides(root, "real=log", f"real.log_path={recorded}")), ["eval_real", "replay", "metrics"]
+    )
     assert not (log_dir / "checkpoint.pt").exists()  # no policy, no twin: only the recorded file
     pd.testing.assert_frame_equal(pd.read_parquet(log_dir / "eval_real.parquet"), pd.read_parquet(recorded))
     metrics = json.loads((log_dir / "metrics.json").read_text())
@@ -176,8 +189,10 @@ def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
     shifted = pd.read_parquet(recorded)
     shifted[Q] += 0.05
     shifted.to_parquet(recorded)
-    run_stages(compose_config(_overrides(tmp_path / "shifted", "real=log", f"real.log_path={recorded}")),
-               ["eval_real", "replay", "metrics"])
+    run_stages(
+        compose_config(_overrides(tmp_path / "shifted", "real=log", f"real.log_path={recorded}")),
+        ["eval_real", "replay", "metrics"],
+    )
     other = json.loads((tmp_path / "shifted").joinpath(*RUN, "metrics.json").read_text())
     assert abs(other["ote_rad"] - metrics["ote_rad"]) > 1e-3
 
@@ -185,8 +200,10 @@ def test_log_backend_reproduces_twin_ote(twin_run, tmp_path):
     seed = next(iter(twin_metrics["real_draws"]))
     plain = pd.read_parquet(run_dir / "eval_real.parquet")
     plain[plain["twin_seed"] == int(seed)].drop(columns="twin_seed").to_parquet(recorded)
-    run_stages(compose_config(_overrides(tmp_path / "plain", "real=log", f"real.log_path={recorded}")),
-               ["eval_real", "replay", "metrics"])
+    run_stages(
+        compose_config(_overrides(tmp_path / "plain", "real=log", f"real.log_path={recorded}")),
+        ["eval_real", "replay", "metrics"],
+    )
     single = json.loads((tmp_path / "plain").joinpath(*RUN, "metrics.json").read_text())
     assert "real_draws" not in single and "sr_real_std" not in single
     for key in ("sr_real", "ecv_real", "nte_real", "ote_rad", "acc_real_all_cm"):

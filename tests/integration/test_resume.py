@@ -1,5 +1,6 @@
 """A training run killed with SIGTERM and run again continues from its last checkpoint as if it had
 never stopped: the same learning curve and the same final weights as an uninterrupted run."""
+
 from __future__ import annotations
 
 import signal
@@ -9,17 +10,26 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from pipeline_runs import cli, output, popen
 
 from pipeline import checkpoint
-from pipeline_runs import cli, output, popen
 
 pytestmark = pytest.mark.integration
 
 ITERATIONS, BATCH = 12, 16 * 16
 ARGS = [
-    "stages=[train]", "tracking=none", f"train.frames={ITERATIONS * BATCH}", "task.ppo.n_envs=16",
-    "task.ppo.steps_per_env=16", "task.ppo.minibatches=2", "task.ppo.epochs=1", "task.episode_steps=20",
-    "train.eval_every=1", "train.checkpoint_every=1", "train.progress=none", "train.torch_threads=1",
+    "stages=[train]",
+    "tracking=none",
+    f"train.frames={ITERATIONS * BATCH}",
+    "task.ppo.n_envs=16",
+    "task.ppo.steps_per_env=16",
+    "task.ppo.minibatches=2",
+    "task.ppo.epochs=1",
+    "task.episode_steps=20",
+    "train.eval_every=1",
+    "train.checkpoint_every=1",
+    "train.progress=none",
+    "train.torch_threads=1",
 ]
 RUN = ("runs", "reach", "jv", "seed0")
 STARTUP_TIMEOUT = 240
@@ -41,7 +51,9 @@ def test_killed_training_resumes_exactly(tmp_path):
     try:
         deadline = time.time() + STARTUP_TIMEOUT
         while not ((killed_dir / "checkpoint.pt").exists() and _rows(killed_dir / "train.csv") >= 3):
-            assert killed.poll() is None, f"the run ended before it could be killed:\n{(tmp_path / 'killed.log').read_text()[-4000:]}"
+            assert killed.poll() is None, (
+                f"the run ended before it could be killed:\n{(tmp_path / 'killed.log').read_text()[-4000:]}"
+            )
             assert time.time() < deadline, "no checkpoint and 3 iterations in time"
             time.sleep(0.02)
         killed.send_signal(signal.SIGTERM)
@@ -87,10 +99,17 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
     assert ppo.fingerprint(cfg) != before
 
 
-@pytest.mark.parametrize("space,task,expected", [
-    ("jv", "reach", "2a97dda70e290ab4"), ("jp", "push", "08aff776aa6669fb"), ("jt", "reach", "f29497c66d4a50ca"),
-    ("cp", "push", "76d0b3b98bb3c508"), ("oi_delta_cp", "reach", "e509dca9bbf4dd93"), ("mi_delta_jv", "push", "539d4295d2aaebf6"),
-])
+@pytest.mark.parametrize(
+    "space,task,expected",
+    [
+        ("jv", "reach", "2a97dda70e290ab4"),
+        ("jp", "push", "08aff776aa6669fb"),
+        ("jt", "reach", "f29497c66d4a50ca"),
+        ("cp", "push", "76d0b3b98bb3c508"),
+        ("oi_delta_cp", "reach", "e509dca9bbf4dd93"),
+        ("mi_delta_jv", "push", "539d4295d2aaebf6"),
+    ],
+)
 def test_checkpoints_from_before_the_registry_keep_their_fingerprint(space, task, expected):
     """Fingerprints computed by the code before each action space held only its own keys (commit
     3ef2d24): its run folders still resume and evaluate."""

@@ -4,6 +4,7 @@
 The hold action: a = 0 for jv, cv, jt and the delta spaces; a = s^-1(q_def) for jp; a = s^-1 of the default
 end-effector pose for cp.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -47,8 +48,9 @@ def _kilohertz_env(cfg) -> PandaVecEnv:
     s = cfg.sim
     model = load_scene(cfg.task.name, 0.001, JointDynamics(s.armature, s.joint_damping))
     action_space = make_action_space(cfg)
-    backend = KiloHertzBackend(model, 1, make_impedance(cfg, action_space), 17, n_threads=1,
-                               max_joint_speed=s.max_joint_speed)
+    backend = KiloHertzBackend(
+        model, 1, make_impedance(cfg, action_space), 17, n_threads=1, max_joint_speed=s.max_joint_speed
+    )
     return PandaVecEnv(make_task(cfg), action_space, backend, PandaKinematics(model), cfg.task.episode_steps, seed=0)
 
 

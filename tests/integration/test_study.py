@@ -1,20 +1,31 @@
 """`+sweep=paper` end to end at a tiny scale: the multirun trains and evaluates in simulation, then
 its finishing phase sends the best 3 of 5 seeds to the real robot, computes every run's metrics and
 writes the report."""
+
 from __future__ import annotations
 
 import json
 
 import pytest
-
 from pipeline_runs import TINY, cli, output
 
 pytestmark = pytest.mark.integration
 
 
 def test_paper_sweep_selects_best_three_and_reports(tmp_path):
-    result = cli(["-m", "+sweep=paper", "hydra.sweeper.params.task=reach", "hydra.sweeper.params.action_space=jv",
-                  "tracking=none", f"paths.root={tmp_path / 'out'}", *TINY], cwd=tmp_path, timeout=600)
+    result = cli(
+        [
+            "-m",
+            "+sweep=paper",
+            "hydra.sweeper.params.task=reach",
+            "hydra.sweeper.params.action_space=jv",
+            "tracking=none",
+            f"paths.root={tmp_path / 'out'}",
+            *TINY,
+        ],
+        cwd=tmp_path,
+        timeout=600,
+    )
     assert result.returncode == 0, output(result)
     runs = tmp_path / "out" / "runs" / "reach" / "jv"
     metrics = {seed: json.loads((runs / f"seed{seed}" / "metrics.json").read_text()) for seed in range(5)}

@@ -1,10 +1,10 @@
 """+sweep=tune: Hydra's Optuna sweeper drives trials; each trial trains every space of tune.spaces,
 its objective is their mean simulated success, and MLflow nests space run -> trial -> sweep."""
+
 from __future__ import annotations
 
 import pytest
 import yaml
-
 from pipeline_runs import TINY, cli, output
 
 pytestmark = pytest.mark.integration
@@ -12,17 +12,45 @@ pytestmark = pytest.mark.integration
 
 def test_a_tiny_tune_sweep(tmp_path):
     db = tmp_path / "mlflow.db"
-    result = cli(["-m", "+sweep=tune", "hydra.sweeper.n_trials=2", "tune.frames=512", "tune.spaces=[jv,cp]",
-                  f"paths.root={tmp_path / 'out'}", f"tracking.uri=sqlite:///{db}", *TINY], cwd=tmp_path, timeout=600)
+    result = cli(
+        [
+            "-m",
+            "+sweep=tune",
+            "hydra.sweeper.n_trials=2",
+            "tune.frames=512",
+            "tune.spaces=[jv,cp]",
+            f"paths.root={tmp_path / 'out'}",
+            f"tracking.uri=sqlite:///{db}",
+            *TINY,
+        ],
+        cwd=tmp_path,
+        timeout=600,
+    )
     assert result.returncode == 0, output(result)
     best = yaml.safe_load((tmp_path / "out" / "multirun" / "optimization_results.yaml").read_text())
     # TINY fixes task.ppo.epochs on the command line, which takes it out of the search space.
-    assert set(best["best_params"]) == {"task.ppo.lr", "task.ppo.init_log_std", "task.rewards.length_scale",
-                                        "task.rewards.velocity", "task.rewards.smoothness"}
+    assert set(best["best_params"]) == {
+        "task.ppo.lr",
+        "task.ppo.init_log_std",
+        "task.rewards.length_scale",
+        "task.rewards.velocity",
+        "task.rewards.smoothness",
+    }
     assert 0.0 <= best["best_value"] <= 1.0
     for trial in (0, 1):
         for space in ("jv", "cp"):
-            assert (tmp_path / "out" / "tune" / "reach" / f"trial{trial}" / "runs" / "reach" / space / "seed0" / "eval_sim.parquet").exists()
+            assert (
+                tmp_path
+                / "out"
+                / "tune"
+                / "reach"
+                / f"trial{trial}"
+                / "runs"
+                / "reach"
+                / space
+                / "seed0"
+                / "eval_sim.parquet"
+            ).exists()
 
     from mlflow.tracking import MlflowClient
 
@@ -41,7 +69,10 @@ def test_a_tiny_tune_sweep(tmp_path):
 
 
 def test_tune_spaces_are_validated(tmp_path):
-    result = cli(["-m", "+sweep=tune", "tune.spaces=[jv,bogus]", "hydra.sweeper.n_trials=1", f"paths.root={tmp_path}", *TINY],
-                 cwd=tmp_path, timeout=300)
+    result = cli(
+        ["-m", "+sweep=tune", "tune.spaces=[jv,bogus]", "hydra.sweeper.n_trials=1", f"paths.root={tmp_path}", *TINY],
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert result.returncode != 0
     assert "bogus" in output(result)

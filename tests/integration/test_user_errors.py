@@ -3,6 +3,7 @@ status 2, no traceback, and nothing written: config values of every group, track
 folders, checkpoints, run folders of another setup, `real=log` files, stages run before the stages
 they need, multiruns. The entry point runs in this process (pipeline_runs.cli_in_process); a few
 cases also run as real commands, and HYDRA_FULL_ERROR=1 brings the traceback back."""
+
 from __future__ import annotations
 
 import os
@@ -14,7 +15,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from pipeline_runs import TINY, cli, cli_in_process, output
 
 pytestmark = pytest.mark.integration
@@ -101,6 +101,7 @@ def _log_nan(tmp, trained):
     def spoil(table):
         table.loc[5, "q_2"] = np.nan
         return table
+
     return _log(tmp, trained, spoil)
 
 
@@ -125,7 +126,11 @@ CASES = {
     "name-inside-group": (None, ["action_space.integrator=rk4"], ["integrator='rk4'", "one_step", "multi_step"]),
     "type-int": (None, ["train.frames=many"], ["train.frames='many'", "int"]),
     "type-float": (None, ["action_space=oi_delta_jv", "action_space.c=fast"], ["action_space.c='fast'", "float"]),
-    "key-of-another-space": (None, ["action_space.pose_gain=5"], ["action_space.pose_gain", "cp: velocity_fraction, position_min"]),
+    "key-of-another-space": (
+        None,
+        ["action_space.pose_gain=5"],
+        ["action_space.pose_gain", "cp: velocity_fraction, position_min"],
+    ),
     "type-bool": (None, ["tracking.enabled=maybe"], ["tracking.enabled='maybe'", "bool"]),
     "type-list": (None, ["stages=train"], ["stages='train'", "list[str]"]),
     "type-list-item": (None, ["task.goal_low=[a,0,0.3]"], ["task.goal_low[0]='a'", "list[float]"]),
@@ -148,11 +153,27 @@ CASES = {
     "unknown-stage": (None, ["stages=[train,deploy]"], ["deploy", "eval_sim", "metrics"]),
     "log-without-path": (None, ["real=log"], ["real.log_path=None", "Parquet"]),
     # Tracking stores: unknown schemes, servers that do not answer, SQLite files that cannot be made.
-    "tracking-scheme": (_fresh, [TRACKING, "tracking.uri=bogus://nowhere"], ["bogus://nowhere", "sqlite://", "tracking=none"]),
-    "tracking-server": (_fresh, [TRACKING, "tracking.uri=http://127.0.0.1:{port}"], ["http://127.0.0.1:{port}", "no MLflow server", "tracking=none"]),
-    "tracking-sqlite-folder-missing": (_fresh, [TRACKING, "tracking.uri=sqlite:///{folder}/missing/mlflow.db"], ["{folder}/missing", "does not exist"]),
+    "tracking-scheme": (
+        _fresh,
+        [TRACKING, "tracking.uri=bogus://nowhere"],
+        ["bogus://nowhere", "sqlite://", "tracking=none"],
+    ),
+    "tracking-server": (
+        _fresh,
+        [TRACKING, "tracking.uri=http://127.0.0.1:{port}"],
+        ["http://127.0.0.1:{port}", "no MLflow server", "tracking=none"],
+    ),
+    "tracking-sqlite-folder-missing": (
+        _fresh,
+        [TRACKING, "tracking.uri=sqlite:///{folder}/missing/mlflow.db"],
+        ["{folder}/missing", "does not exist"],
+    ),
     "tracking-sqlite-is-folder": (_fresh, [TRACKING, "tracking.uri=sqlite:///{folder}"], ["{folder}", "is a folder"]),
-    "tracking-file-store-is-file": (_fresh, [TRACKING, "tracking.uri={file}"], ["tracking.uri={file}", "is a file, not a folder"]),
+    "tracking-file-store-is-file": (
+        _fresh,
+        [TRACKING, "tracking.uri={file}"],
+        ["tracking.uri={file}", "is a file, not a folder"],
+    ),
     # Output folders that cannot be made or written, files where folders should be.
     "root-forbidden": (None, ["paths.root=/proc/forbidden"], ["paths.root=/proc/forbidden", "cannot be created"]),
     "root-is-file": (_fresh, ["paths.root={file}"], ["paths.root={file}", "is a file, not a folder"]),
@@ -169,24 +190,56 @@ CASES = {
     "checkpoint-truncated-resume": (_truncated, ["stages=[train,eval_sim]"], ["{ckpt}", "cut short"]),
     "checkpoint-text": (_text_checkpoint, ["stages=[eval_sim]"], ["{ckpt}", "cannot be read"]),
     "checkpoint-empty": (_empty_checkpoint, ["stages=[eval_real]"], ["{ckpt}", "cannot be read"]),
-    "checkpoint-foreign": (_foreign_checkpoint, ["stages=[eval_sim]"], ["{ckpt}", "not one of this pipeline's", "actor"]),
-    "run-folder-other-space": (_copy, ["paths.run_dir={run}", "action_space=cv", "stages=[eval_sim]"], ["{run}", "action_space=jv", "action_space=cv"]),
-    "run-folder-other-controller": (_copy, ["controller.stiffness=[600,600,600,600,250,150,40]", "stages=[train]"], ["{run}", "another setup", "resume"]),
-    "run-folder-other-network": (_copy, ["task.network=[32,32]", "stages=[eval_sim]"], ["{ckpt}", "task.network=[32, 32]"]),
-    "run-folder-config-unreadable": (_bad_config_yaml, ["stages=[eval_sim]"], ["{run}/config.yaml", "not a run's config"]),
+    "checkpoint-foreign": (
+        _foreign_checkpoint,
+        ["stages=[eval_sim]"],
+        ["{ckpt}", "not one of this pipeline's", "actor"],
+    ),
+    "run-folder-other-space": (
+        _copy,
+        ["paths.run_dir={run}", "action_space=cv", "stages=[eval_sim]"],
+        ["{run}", "action_space=jv", "action_space=cv"],
+    ),
+    "run-folder-other-controller": (
+        _copy,
+        ["controller.stiffness=[600,600,600,600,250,150,40]", "stages=[train]"],
+        ["{run}", "another setup", "resume"],
+    ),
+    "run-folder-other-network": (
+        _copy,
+        ["task.network=[32,32]", "stages=[eval_sim]"],
+        ["{ckpt}", "task.network=[32, 32]"],
+    ),
+    "run-folder-config-unreadable": (
+        _bad_config_yaml,
+        ["stages=[eval_sim]"],
+        ["{run}/config.yaml", "not a run's config"],
+    ),
     # real=log files that are not Parquet, lack columns, hold NaN, or are not there.
     "log-not-parquet": (_log_not_parquet, LOG, ["real.log_path={log}", "not a Parquet file"]),
     "log-lacks-columns": (_log_lacking, LOG, ["{log}", "lacks trajectory columns", "q_3", "success"]),
     "log-holds-nan": (_log_nan, LOG, ["{log}", "NaN", "q_2"]),
-    "log-missing": (_fresh, [*LOG[:1], "real.log_path={folder}/robot.parquet", LOG[2]], ["{folder}/robot.parquet", "does not exist"]),
+    "log-missing": (
+        _fresh,
+        [*LOG[:1], "real.log_path={folder}/robot.parquet", LOG[2]],
+        ["{folder}/robot.parquet", "does not exist"],
+    ),
     "log-is-folder": (_fresh, [*LOG[:1], "real.log_path={folder}", LOG[2]], ["{folder}", "is a folder"]),
     "log-other-space": (_log, [*LOG, "action_space=cv"], ["{log}", "7 action columns", "6"]),
     # Multiruns: refused before the first job when a swept value or a shared setting is bad.
     "multirun-unknown-value": (None, ["-m", "action_space=jv,warp"], ["action_space=warp", "jv"]),
     "multirun-bad-range": (None, ["-m", "seed=0,1", "train.frames=0"], ["train.frames=0", ">= 1"]),
-    "multirun-bad-swept-range": (None, ["-m", "action_space.velocity_fraction=0.5,2"], ["velocity_fraction=2.0", "in the job"]),
+    "multirun-bad-swept-range": (
+        None,
+        ["-m", "action_space.velocity_fraction=0.5,2"],
+        ["velocity_fraction=2.0", "in the job"],
+    ),
     "multirun-tracking": (None, ["-m", TRACKING, "seed=0,1", "tracking.uri=bogus://nowhere"], ["bogus://nowhere"]),
-    "multirun-sweep-root": (None, ["-m", "+sweep=smoke", "paths.root=/proc/forbidden"], ["paths.root=/proc/forbidden", "in the job"]),
+    "multirun-sweep-root": (
+        None,
+        ["-m", "+sweep=smoke", "paths.root=/proc/forbidden"],
+        ["paths.root=/proc/forbidden", "in the job"],
+    ),
     "multirun-other-sweeper": (None, ["-m", "+sweep=tune", "train.frames=0"], ["train.frames=0", ">= 1"]),
 }
 
@@ -219,12 +272,15 @@ def test_bad_input_ends_in_one_line(case, tmp_path, trained, monkeypatch):
     assert _files(tmp_path) == before, "a refused run wrote or changed files"
 
 
-@pytest.mark.parametrize("stage,overrides,words", [
-    ("replay", [], ["stage replay", "eval_real.parquet"]),
-    ("eval_sim", ["action_space=warp"], ["action_space=warp", "oi_delta_jv"]),
-    ("report", ["report.out_dir=/proc/forbidden"], ["report.out_dir=/proc/forbidden", "cannot be created"]),
-    ("report", ["task=stack"], ["task=stack", "reach"]),
-])
+@pytest.mark.parametrize(
+    "stage,overrides,words",
+    [
+        ("replay", [], ["stage replay", "eval_real.parquet"]),
+        ("eval_sim", ["action_space=warp"], ["action_space=warp", "oi_delta_jv"]),
+        ("report", ["report.out_dir=/proc/forbidden"], ["report.out_dir=/proc/forbidden", "cannot be created"]),
+        ("report", ["task=stack"], ["task=stack", "reach"]),
+    ],
+)
 def test_a_stage_alone_is_refused_the_same_way(stage, overrides, words, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = cli_in_process(_arguments(overrides, tmp_path), stage=stage)
@@ -245,6 +301,12 @@ def test_the_command_prints_only_that_line(case, tmp_path, trained):
 
 def test_hydra_full_error_shows_the_traceback(tmp_path, trained):
     names = _truncated(tmp_path, trained)
-    result = cli(_arguments(["stages=[eval_sim]"], tmp_path), cwd=tmp_path, timeout=120,
-                 env={**os.environ, "HYDRA_FULL_ERROR": "1"})
-    assert result.returncode != 0 and "Traceback" in result.stderr and str(names["ckpt"]) in result.stderr, output(result)
+    result = cli(
+        _arguments(["stages=[eval_sim]"], tmp_path),
+        cwd=tmp_path,
+        timeout=120,
+        env={**os.environ, "HYDRA_FULL_ERROR": "1"},
+    )
+    assert result.returncode != 0 and "Traceback" in result.stderr and str(names["ckpt"]) in result.stderr, output(
+        result
+    )

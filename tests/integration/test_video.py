@@ -1,5 +1,6 @@
 """eval.video=true: evaluation episodes rendered offscreen (software EGL) to mp4 in the run folder's
 videos/ and logged to MLflow. Run from the command line with MUJOCO_GL unset, as a user would."""
+
 from __future__ import annotations
 
 import os
@@ -8,7 +9,6 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
-
 from pipeline_runs import TINY, cli, output
 
 pytestmark = pytest.mark.integration
@@ -17,8 +17,19 @@ pytestmark = pytest.mark.integration
 def test_video_written_and_logged(tmp_path):
     root, uri = tmp_path / "out", f"sqlite:///{tmp_path / 'mlflow.db'}"
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    result = cli(["stages=[train,eval_sim]", "eval.video=true", "eval.video_episodes=1", "eval.video_fps=30",
-                  f"tracking.uri={uri}", f"paths.root={root}", *TINY], cwd=tmp_path, env=env)
+    result = cli(
+        [
+            "stages=[train,eval_sim]",
+            "eval.video=true",
+            "eval.video_episodes=1",
+            "eval.video_fps=30",
+            f"tracking.uri={uri}",
+            f"paths.root={root}",
+            *TINY,
+        ],
+        cwd=tmp_path,
+        env=env,
+    )
     assert result.returncode == 0, output(result)
 
     videos = root / "runs" / "reach" / "jv" / "seed0" / "videos"

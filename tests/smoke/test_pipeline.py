@@ -1,6 +1,7 @@
 """Tiny end-to-end runs: all five stages for every action space on reach and for jv and cv on push,
 in-process through `pipeline.runner.run_stages`. Checks the run folder (README: What a run writes), metrics.json's keys
 and ranges, the trajectory tables' schema, and that the files agree with each other."""
+
 from __future__ import annotations
 
 import json
@@ -11,27 +12,57 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline.runner import run_stages
 from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.envs.factory import make_action_space
 from pipeline.robot.limits import CONSTRAINTS
+from pipeline.runner import run_stages
 from pipeline.trajectories import validate_trajectories
 
 pytestmark = pytest.mark.smoke
 
 EPISODES, EPISODE_STEPS, FRAMES, BATCH = 4, 20, 2048, 16 * 16
 TINY = [
-    f"train.frames={FRAMES}", "task.ppo.n_envs=16", "task.ppo.steps_per_env=16", "task.ppo.minibatches=2",
-    "task.ppo.epochs=1", f"eval.episodes={EPISODES}", "eval.n_envs=4", f"task.episode_steps={EPISODE_STEPS}",
-    "train.eval_every=1", "train.checkpoint_every=1", "train.progress=none", "train.torch_threads=1",
+    f"train.frames={FRAMES}",
+    "task.ppo.n_envs=16",
+    "task.ppo.steps_per_env=16",
+    "task.ppo.minibatches=2",
+    "task.ppo.epochs=1",
+    f"eval.episodes={EPISODES}",
+    "eval.n_envs=4",
+    f"task.episode_steps={EPISODE_STEPS}",
+    "train.eval_every=1",
+    "train.checkpoint_every=1",
+    "train.progress=none",
+    "train.torch_threads=1",
 ]
 CASES = [("reach", space) for space in ACTION_SPACE_NAMES] + [("push", "jv"), ("push", "cv")]
-RUN_FILES = ("config.yaml", "checkpoint.pt", "train.csv", "eval_sim.parquet", "eval_real.parquet", "replay.parquet", "metrics.json")
+RUN_FILES = (
+    "config.yaml",
+    "checkpoint.pt",
+    "train.csv",
+    "eval_sim.parquet",
+    "eval_real.parquet",
+    "replay.parquet",
+    "metrics.json",
+)
 TABLES = ("eval_sim.parquet", "eval_real.parquet", "replay.parquet")
-METRIC_KEYS = ("sr_sim", "sr_real", "acc_sim_cm", "acc_real_cm", "ecv_sim", "ecv_real", "nte_sim", "nte_real",
-               "ote_rad", "ote_m", "er_final", "ecv_breakdown_sim", "ecv_breakdown_real")
+METRIC_KEYS = (
+    "sr_sim",
+    "sr_real",
+    "acc_sim_cm",
+    "acc_real_cm",
+    "ecv_sim",
+    "ecv_real",
+    "nte_sim",
+    "nte_real",
+    "ote_rad",
+    "ote_m",
+    "er_final",
+    "ecv_breakdown_sim",
+    "ecv_breakdown_real",
+)
 
 
 @pytest.fixture(autouse=True)
@@ -75,14 +106,21 @@ def test_end_to_end(tmp_path, task, space):
         validate_trajectories(table, task, action_dim=action_dim, source=name)
         episodes = EPISODES * (1 if name == "eval_sim.parquet" else draws)
         assert sorted(table["episode"].unique()) == list(range(episodes)), name
-        assert (table.groupby("episode")["step"].apply(sorted).map(list) == [list(range(EPISODE_STEPS))] * episodes).all(), name
+        assert (
+            table.groupby("episode")["step"].apply(sorted).map(list) == [list(range(EPISODE_STEPS))] * episodes
+        ).all(), name
         assert np.isfinite(table[[f"q_{j}" for j in range(7)]].to_numpy()).all(), name
         tables[name] = table
     # The replay starts where the real episodes started and plays the same actions.
-    real, replayed = (tables[n].sort_values(["episode", "step"]).reset_index(drop=True) for n in ("eval_real.parquet", "replay.parquet"))
+    real, replayed = (
+        tables[n].sort_values(["episode", "step"]).reset_index(drop=True)
+        for n in ("eval_real.parquet", "replay.parquet")
+    )
     actions = [f"a_{i}" for i in range(action_dim)]
     np.testing.assert_array_equal(replayed[actions].to_numpy(), real[actions].to_numpy())
-    np.testing.assert_array_equal(replayed[["goal_x", "goal_y", "goal_z"]].to_numpy(), real[["goal_x", "goal_y", "goal_z"]].to_numpy())
+    np.testing.assert_array_equal(
+        replayed[["goal_x", "goal_y", "goal_z"]].to_numpy(), real[["goal_x", "goal_y", "goal_z"]].to_numpy()
+    )
 
     # metrics.json: every key the README lists, each in its valid range.
     metrics = json.loads((run_dir / "metrics.json").read_text())

@@ -5,6 +5,7 @@ needs only the MuJoCo model, checked against MuJoCo and Pinocchio in test_robot_
 values are written from the datasheet limits (pipeline/robot/limits.py's sources) and each space's domain
 and order, not read back from the code under test.
 """
+
 from __future__ import annotations
 
 import functools
@@ -18,8 +19,15 @@ from hypothesis.extra.numpy import arrays
 
 from pipeline.compose import load_config
 from pipeline.control import rotations
-from pipeline.control.action_spaces import (ACTION_SPACE_NAMES, SPACES, ActionSpace, Feedback, JointCommand,
-                                            JointVelocity, MultiStepIntegrator)
+from pipeline.control.action_spaces import (
+    ACTION_SPACE_NAMES,
+    SPACES,
+    ActionSpace,
+    Feedback,
+    JointCommand,
+    JointVelocity,
+    MultiStepIntegrator,
+)
 from pipeline.control.targets import JointTargets
 from pipeline.envs.factory import make_action_space
 from pipeline.robot.kinematics import PandaKinematics
@@ -40,7 +48,7 @@ CP_BOX = (np.array([0.2, -0.6, 0.0]), np.array([0.8, 0.6, 0.8]))  # conf/action_
 
 
 # Helpers --------------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _config(name: str, *overrides: str):
     return load_config([f"action_space={name}", *overrides])
 
@@ -107,8 +115,11 @@ def expected_mode(name: str) -> str:
 
 def six_d_is_valid(x6: np.ndarray) -> bool:
     b1, b2 = x6[..., :3], x6[..., 3:6]
-    return (np.allclose(np.linalg.norm(b1, axis=-1), 1, atol=1e-10) and np.allclose(np.linalg.norm(b2, axis=-1), 1, atol=1e-10)
-            and np.allclose(np.sum(b1 * b2, axis=-1), 0, atol=1e-10))
+    return (
+        np.allclose(np.linalg.norm(b1, axis=-1), 1, atol=1e-10)
+        and np.allclose(np.linalg.norm(b2, axis=-1), 1, atol=1e-10)
+        and np.allclose(np.sum(b1 * b2, axis=-1), 0, atol=1e-10)
+    )
 
 
 def rodrigues(rotvec: np.ndarray) -> np.ndarray:
@@ -123,16 +134,22 @@ def rodrigues(rotvec: np.ndarray) -> np.ndarray:
 
 def elementary(axis: int, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
-    return {0: np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
-            1: np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-            2: np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+    return {
+        0: np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        1: np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        2: np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
 
 
 def quaternion_matrix(quat) -> np.ndarray:
     w, x, y, z = np.asarray(quat) / np.linalg.norm(quat)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 BASES = [n for n in ACTION_SPACE_NAMES if SPACES.describe(n)["variant"] == "base"]
@@ -140,7 +157,8 @@ BASES = [n for n in ACTION_SPACE_NAMES if SPACES.describe(n)["variant"] == "base
 
 def test_the_thirteen_spaces():
     assert sorted(ACTION_SPACE_NAMES) == sorted(
-        ["jt", "jp", "jv", "cp", "cv"] + [p + b for p in ("oi_delta_", "mi_delta_") for b in ("jp", "jv", "cp", "cv")])
+        ["jt", "jp", "jv", "cp", "cv"] + [p + b for p in ("oi_delta_", "mi_delta_") for b in ("jp", "jv", "cp", "cv")]
+    )
     for name in ACTION_SPACE_NAMES:
         assert space(name).name == name
 
@@ -218,7 +236,9 @@ def test_feedback_of_each_base_space():
     np.testing.assert_array_equal(space("jv").feedback(fb), fb.dq)
     np.testing.assert_array_equal(space("jt").feedback(fb), fb.tau)
     cp = space("cp").feedback(fb)
-    np.testing.assert_allclose(cp, np.concatenate([fb.ee.position, fb.ee.rotation[:, :, 0], fb.ee.rotation[:, :, 1]], axis=1))
+    np.testing.assert_allclose(
+        cp, np.concatenate([fb.ee.position, fb.ee.rotation[:, :, 0], fb.ee.rotation[:, :, 1]], axis=1)
+    )
     # CV: linear velocity and intrinsic-XYZ Euler rates, checked by finite differences of the kinematics.
     cv, h = space("cv").feedback(fb), 1e-6
     ahead, behind = KIN(fb.q + h * fb.dq), KIN(fb.q - h * fb.dq)
@@ -245,7 +265,9 @@ def test_one_step_integrator_starts_from_the_current_feedback(name, overrides):
         _, v_d = sp(a, fb)
         v = sp.feedback(fb)
         if name == "oi_delta_cp":
-            np.testing.assert_allclose(v_d[:, :3], np.clip(v[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12)
+            np.testing.assert_allclose(
+                v_d[:, :3], np.clip(v[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12
+            )
             assert six_d_is_valid(v_d[:, 3:])
             assert np.all(np.abs(v_d[:, 3:] - v[:, 3:]) <= bound[3:] + 1e-12)
         else:
@@ -306,7 +328,9 @@ def test_multi_step_integrator_starts_from_the_previous_target(name):
             a[:2, 3:] = 0.0  # worlds 0, 1: rotation target held exactly
         _, v_d = sp(a, fb)
         if name == "mi_delta_cp":
-            np.testing.assert_allclose(v_d[:, :3], np.clip(previous[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12)
+            np.testing.assert_allclose(
+                v_d[:, :3], np.clip(previous[:, :3] + a[:, :3] * bound[:3], low[:3], high[:3]), atol=1e-12
+            )
             np.testing.assert_allclose(v_d[:2, 3:], previous[:2, 3:], atol=1e-12)
             assert six_d_is_valid(v_d[:, 3:])
             assert np.all(np.abs(v_d[:, 3:] - previous[:, 3:]) <= bound[3:] + 1e-12)
@@ -546,8 +570,9 @@ def test_ik_equals_the_pseudo_inverse_formula():
     pinv = np.swapaxes(jacobian, 1, 2) @ np.linalg.inv(jacobian @ np.swapaxes(jacobian, 1, 2) + damping**2 * np.eye(6))
     pull = gain * (Q_DEFAULT - fb.q)
     expected = np.einsum("nij,nj->ni", pinv, twist) + np.einsum("nij,nj->ni", np.eye(7) - pinv @ jacobian, pull)
-    np.testing.assert_allclose(joint_velocity_for_twist(jacobian, twist, fb.q, Q_DEFAULT, gain, damping), expected,
-                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        joint_velocity_for_twist(jacobian, twist, fb.q, Q_DEFAULT, gain, damping), expected, rtol=0, atol=1e-10
+    )
 
 
 def test_solve_spd_equals_lapack():
@@ -646,7 +671,9 @@ def test_the_hold_action_commands_no_motion_at_q_def(name):
 
 # Rotation helpers -------------------------------------------------------------------------------------
 _angle = st.floats(-np.pi + 1e-3, np.pi - 1e-3, allow_nan=False)
-_quaternion = arrays(np.float64, 4, elements=st.floats(-1, 1, allow_nan=False)).filter(lambda v: np.linalg.norm(v) > 0.1)
+_quaternion = arrays(np.float64, 4, elements=st.floats(-1, 1, allow_nan=False)).filter(
+    lambda v: np.linalg.norm(v) > 0.1
+)
 _rotvec = arrays(np.float64, 3, elements=st.floats(-1.8, 1.8, allow_nan=False))
 
 
@@ -676,7 +703,9 @@ def test_euler_rate_matrix_maps_euler_rates_to_world_angular_velocity(roll, pitc
     omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
     np.testing.assert_allclose(rotations.euler_rate_matrix(euler) @ rates, omega, atol=1e-6)
     # euler_rates inverts it in closed form.
-    np.testing.assert_allclose(rotations.euler_rates(euler, rotations.euler_rate_matrix(euler) @ rates), rates, atol=1e-9)
+    np.testing.assert_allclose(
+        rotations.euler_rates(euler, rotations.euler_rate_matrix(euler) @ rates), rates, atol=1e-9
+    )
 
 
 def test_euler_rates_stay_finite_at_gimbal_lock():
@@ -722,7 +751,11 @@ def test_log_and_exp_round_trip(rotvec):
 
 
 def test_log_map_near_pi():
-    for axis in (np.array([1.0, 0, 0]), np.array([0, 1.0, 1.0]) / np.sqrt(2), np.array([1.0, -2.0, 0.5]) / np.sqrt(5.25)):
+    for axis in (
+        np.array([1.0, 0, 0]),
+        np.array([0, 1.0, 1.0]) / np.sqrt(2),
+        np.array([1.0, -2.0, 0.5]) / np.sqrt(5.25),
+    ):
         for angle in (np.pi - 1e-6, np.pi):
             rotvec = rotations.log_map(rodrigues(angle * axis))
             np.testing.assert_allclose(np.linalg.norm(rotvec), angle, atol=1e-7)

@@ -1,15 +1,15 @@
 """Config composition and validation: every option of every group, complete action-space files, clear errors."""
+
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
 
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
-
-import yaml
 
 from pipeline.compose import CONF_DIR, DEFAULT_GROUPS, compose_config, load_config, normalize_overrides
 from pipeline.config import Config, ConfigError, validate
@@ -117,14 +117,25 @@ def test_unknown_names_inside_a_group_fail_at_validation():
         load_config(["action_space.name=warp"])
     with pytest.raises(ConfigError, match=r"action_space.base='jerk' is unknown; valid: jp, jv, jt, cp, cv"):
         load_config(["action_space.base=jerk"])
-    with pytest.raises(ConfigError, match=r"action_space.integrator='rk4' is unknown; valid: none, one_step, multi_step"):
+    with pytest.raises(
+        ConfigError, match=r"action_space.integrator='rk4' is unknown; valid: none, one_step, multi_step"
+    ):
         load_config(["action_space.integrator=rk4"])
     with pytest.raises(ConfigError, match=r"action_space.name='jv' does not match base='cv'"):
         load_config(["action_space.base=cv"])
-    with pytest.raises(ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jp\)"):
+    with pytest.raises(
+        ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jp\)"
+    ):
         load_config(["action_space.base=jp"])
     with pytest.raises(ConfigError, match=r"action_space.integrator='one_step' is not available for jt; valid: none"):
-        load_config(["action_space=jt", "action_space.integrator=one_step", "+action_space.c=1", "action_space.name=oi_delta_jt"])
+        load_config(
+            [
+                "action_space=jt",
+                "action_space.integrator=one_step",
+                "+action_space.c=1",
+                "action_space.name=oi_delta_jt",
+            ]
+        )
 
 
 def test_a_space_without_integrator_reads_no_c():
@@ -139,7 +150,9 @@ def test_a_space_without_integrator_reads_no_c():
 @pytest.mark.parametrize("key", ["stiffness", "damping"])
 def test_negative_gains_fail(key):
     bad = "[600,600,-5,600,250,150,50]"
-    with pytest.raises(ConfigError, match=rf"controller.{key} must be >= 0, got \[600.0, 600.0, -5.0.*\(bad: \[-5.0\]\)"):
+    with pytest.raises(
+        ConfigError, match=rf"controller.{key} must be >= 0, got \[600.0, 600.0, -5.0.*\(bad: \[-5.0\]\)"
+    ):
         load_config([f"controller.{key}={bad}"])
     with pytest.raises(ConfigError, match=rf"controller.{key} must have 7 values, got 2"):
         load_config([f"controller.{key}=[1,2]"])
@@ -161,28 +174,42 @@ def test_velocity_fraction_of_exactly_one_is_valid():
     assert load_config(["action_space.velocity_fraction=1"]).action_space.velocity_fraction == 1.0
 
 
-@pytest.mark.parametrize("override,message", [
-    ("action_space=jt action_space.torque_fraction=1.5", r"action_space.torque_fraction=1.5 must be in \(0, 1\]"),
-    ("action_space=cp action_space.pose_gain=0", r"action_space.pose_gain=0.0 must be > 0"),
-    ("controller.ik_damping=0", r"controller.ik_damping=0.0 must be > 0"),
-    ("controller.nullspace_gain=-1", r"controller.nullspace_gain=-1.0 must be >= 0"),
-    ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
-    ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
-    ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
-    ("stages=[train,deploy]", r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, gap, metrics"),
-    ("action_space=cp action_space.position_min=[0.9,-0.6,0.0]", r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]"),
-    ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
-    ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),
-    ("train.torch_threads=0", r"train.torch_threads=0 must be >= 1"),
-    ("action_space=oi_delta_jv action_space.c=fast", r"invalid config: action_space.c='fast' must be float or null"),
-])
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("action_space=jt action_space.torque_fraction=1.5", r"action_space.torque_fraction=1.5 must be in \(0, 1\]"),
+        ("action_space=cp action_space.pose_gain=0", r"action_space.pose_gain=0.0 must be > 0"),
+        ("controller.ik_damping=0", r"controller.ik_damping=0.0 must be > 0"),
+        ("controller.nullspace_gain=-1", r"controller.nullspace_gain=-1.0 must be >= 0"),
+        ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
+        ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
+        ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
+        (
+            "stages=[train,deploy]",
+            r"unknown stages \['deploy'\]; valid: train, eval_sim, eval_real, replay, gap, metrics",
+        ),
+        (
+            "action_space=cp action_space.position_min=[0.9,-0.6,0.0]",
+            r"position_min=\[0.9, -0.6, 0.0\] and position_max=\[0.8, 0.6, 0.8\]",
+        ),
+        ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
+        ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),
+        ("train.torch_threads=0", r"train.torch_threads=0 must be >= 1"),
+        (
+            "action_space=oi_delta_jv action_space.c=fast",
+            r"invalid config: action_space.c='fast' must be float or null",
+        ),
+    ],
+)
 def test_other_invalid_values_fail_naming_the_value(override, message):
     with pytest.raises(ConfigError, match=message):
         load_config(override.split(" "))
 
 
 def test_log_backend_needs_a_log_path():
-    with pytest.raises(ConfigError, match=r"real.log_path=None must name a trajectory Parquet file when real.backend='log'"):
+    with pytest.raises(
+        ConfigError, match=r"real.log_path=None must name a trajectory Parquet file when real.backend='log'"
+    ):
         load_config(["real=log"])
     assert load_config(["real=log", "real.log_path=run.parquet"]).real.log_path == "run.parquet"
 
@@ -201,9 +228,17 @@ def test_unknown_keys_fail():
 # `+action_space=X` and `action_space=X` --------------------------------------------------------------
 def test_normalize_overrides():
     assert normalize_overrides(["+action_space=jp", "+task=push", "action_space=cv", "seed=3"]) == [
-        "action_space=jp", "task=push", "action_space=cv", "seed=3"]
+        "action_space=jp",
+        "task=push",
+        "action_space=cv",
+        "seed=3",
+    ]
     # Groups that the defaults list does not set, and `++` overrides, keep their prefix.
-    assert normalize_overrides(["+sweep=paper", "++seed=2", "+extra.key=1"]) == ["+sweep=paper", "++seed=2", "+extra.key=1"]
+    assert normalize_overrides(["+sweep=paper", "++seed=2", "+extra.key=1"]) == [
+        "+sweep=paper",
+        "++seed=2",
+        "+extra.key=1",
+    ]
 
 
 @pytest.mark.parametrize("space", ["oi_delta_jv", "cp"])

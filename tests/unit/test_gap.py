@@ -1,5 +1,6 @@
 """The gap budget's variants, the twin's draws and its constraint clock, without a simulator (except
 the model checks at the end, which build the twin's MuJoCo model but never step it)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,6 +31,7 @@ def changed(a: TwinParams, b: TwinParams) -> set[str]:
 
 # --- the factors and the variants ----------------------------------------------------------------
 
+
 def test_draws_follow_the_seeds_and_one_draw_stays_possible():
     draws = configured()
     assert [p.seed for p in draws] == list(load_config(["tracking=none"]).real.twin["seeds"])
@@ -50,7 +52,12 @@ def test_each_variant_changes_exactly_its_factor(scene):
     draws = configured()
     variants = {v.name: v for v in gap.variants(draws, scene)}
     factors = factors_for(scene)
-    assert list(variants) == ["twin", *(f"without_{f.name}" for f in factors), "ideal", *(f"only_{f.name}" for f in factors)]
+    assert list(variants) == [
+        "twin",
+        *(f"without_{f.name}" for f in factors),
+        "ideal",
+        *(f"only_{f.name}" for f in factors),
+    ]
     for i, twin in enumerate(draws):
         assert variants["twin"].params[i] == twin
         ideal = variants["ideal"].params[i]
@@ -74,7 +81,9 @@ def test_plan_evaluates_each_distinct_twin_once():
         variants = gap.variants(draws, scene)
         todo = gap.plan(variants, scene, torque_mode)
         uses = [use for group in todo.values() for use in group]
-        assert sorted(uses) == sorted((v.name, p.seed) for v in variants for p in v.params)  # every (variant, draw), once
+        assert sorted(uses) == sorted(
+            (v.name, p.seed) for v in variants for p in v.params
+        )  # every (variant, draw), once
         evaluated_with = {use: key for key, group in todo.items() for use in group}
         seeds = [p.seed for p in draws]
         # The link errors are the only thing a draw changes: without them every draw is one twin.
@@ -93,13 +102,26 @@ def test_plan_evaluates_each_distinct_twin_once():
 
 
 def test_summary_and_budget():
-    rows = [{"variant": v, "kind": kind, "factor": f, "twin_seed": s, "sr": sr, "acc_cm": 1.0, "acc_all_cm": 2.0,
-             "ecv": 0.1, "nte": None}
-            for v, kind, f, pairs in [("twin", "twin", None, [(1, 0.5), (2, 0.7)]),
-                                      ("without_delay", "without", "delay", [(1, 0.9), (2, 0.9)]),
-                                      ("ideal", "ideal", None, [(1, 1.0), (2, 1.0)]),
-                                      ("only_delay", "only", "delay", [(1, 0.8), (2, 0.6)])]
-            for s, sr in pairs]
+    rows = [
+        {
+            "variant": v,
+            "kind": kind,
+            "factor": f,
+            "twin_seed": s,
+            "sr": sr,
+            "acc_cm": 1.0,
+            "acc_all_cm": 2.0,
+            "ecv": 0.1,
+            "nte": None,
+        }
+        for v, kind, f, pairs in [
+            ("twin", "twin", None, [(1, 0.5), (2, 0.7)]),
+            ("without_delay", "without", "delay", [(1, 0.9), (2, 0.9)]),
+            ("ideal", "ideal", None, [(1, 1.0), (2, 1.0)]),
+            ("only_delay", "only", "delay", [(1, 0.8), (2, 0.6)]),
+        ]
+        for s, sr in pairs
+    ]
     summary = gap.summarise(rows)
     assert summary["twin"]["sr"] == pytest.approx(0.6) and summary["twin"]["sr_std"] == pytest.approx(math.sqrt(0.02))
     assert summary["twin"]["nte"] is None and summary["twin"]["by_draw"]["2"]["sr"] == 0.7
@@ -111,6 +133,7 @@ def test_summary_and_budget():
 
 
 # --- the constraint clock ------------------------------------------------------------------------
+
 
 def test_clock_windows_tile_the_twins_ticks():
     steps = [clock_windows(k, 1000, 60, 120) for k in range(600)]
@@ -142,14 +165,28 @@ def test_window_means_are_what_a_coarse_semi_implicit_step_reports():
 
 # --- metrics over several draws ------------------------------------------------------------------
 
+
 def _table(episodes, success, episode_offset=0):
     rows = []
     for e, ok in zip(range(episodes), success):
         for step in range(2):
-            rows.append({"episode": e + episode_offset, "step": step, "success": bool(ok) and step == 1, "violation": step == 0,
-                         "ee_x": 0.0, "ee_y": 0.0, "ee_z": 0.0, "goal_x": 0.01 if ok else 0.1, "goal_y": 0.0, "goal_z": 0.0,
-                         **{f"viol_{c}": c == "torque" and step == 0 for c in metrics.CONSTRAINTS},
-                         "target_0": 0.0, "next_feedback_0": 0.5})
+            rows.append(
+                {
+                    "episode": e + episode_offset,
+                    "step": step,
+                    "success": bool(ok) and step == 1,
+                    "violation": step == 0,
+                    "ee_x": 0.0,
+                    "ee_y": 0.0,
+                    "ee_z": 0.0,
+                    "goal_x": 0.01 if ok else 0.1,
+                    "goal_y": 0.0,
+                    "goal_z": 0.0,
+                    **{f"viol_{c}": c == "torque" and step == 0 for c in metrics.CONSTRAINTS},
+                    "target_0": 0.0,
+                    "next_feedback_0": 0.5,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -175,7 +212,15 @@ def test_a_table_without_draws_is_one_draw_as_before(tmp_path):
 
 # --- the twin's models ---------------------------------------------------------------------------
 
-MODEL_FIELDS = ("body_mass", "body_inertia", "body_ipos", "dof_armature", "dof_damping", "dof_frictionloss", "geom_friction")
+MODEL_FIELDS = (
+    "body_mass",
+    "body_inertia",
+    "body_ipos",
+    "dof_armature",
+    "dof_damping",
+    "dof_frictionloss",
+    "geom_friction",
+)
 
 
 @pytest.mark.parametrize("name", ["friction", "armature", "link_errors", "box_friction", "box_mass"])
@@ -185,9 +230,13 @@ def test_a_model_ablation_changes_only_its_model_fields(name):
     sim = JointDynamics(0.1, 1.0)
     a, b = twin_model("push", twin, sim), twin_model("push", without(twin, factor), sim)
     differ = {field for field in MODEL_FIELDS if not np.array_equal(getattr(a, field), getattr(b, field))}
-    expected = {"friction": {"dof_damping", "dof_frictionloss"}, "armature": {"dof_armature"},
-                "link_errors": {"body_mass", "body_inertia", "body_ipos"}, "box_friction": {"geom_friction"},
-                "box_mass": {"body_mass", "body_inertia"}}[name]
+    expected = {
+        "friction": {"dof_damping", "dof_frictionloss"},
+        "armature": {"dof_armature"},
+        "link_errors": {"body_mass", "body_inertia", "body_ipos"},
+        "box_friction": {"geom_friction"},
+        "box_mass": {"body_mass", "body_inertia"},
+    }[name]
     assert differ == expected
     if name == "armature":
         np.testing.assert_array_equal(b.dof_armature[:7], sim.armature)

@@ -2,6 +2,7 @@
 
 No simulation: MuJoCo evaluates the actuator forces at given states (mj_forward).
 """
+
 from __future__ import annotations
 
 import mujoco
@@ -68,7 +69,9 @@ def test_total_torque_saturates_at_the_joint_limits(impedance, pin_model):
         q = rng.uniform(JOINT.q_min, JOINT.q_max)
         dq = rng.uniform(-1.0, 1.0, N_JOINTS)
         q_d = q + rng.uniform(-0.5, 0.5, N_JOINTS)  # large errors: 600 Nm/rad * 0.5 rad >> 87 Nm
-        expected = impedance.torque(q_d, np.zeros(N_JOINTS), q, dq) + pinocchio.computeGeneralizedGravity(pin, pin_data, q)
+        expected = impedance.torque(q_d, np.zeros(N_JOINTS), q, dq) + pinocchio.computeGeneralizedGravity(
+            pin, pin_data, q
+        )
         total, _ = _actuated_torque(model, data, q, dq, impedance.actuator_ctrl(q_d, np.zeros(N_JOINTS)))
         np.testing.assert_allclose(total, np.clip(expected, -JOINT.tau_max, JOINT.tau_max), rtol=0, atol=TOL)
         saturated += int(np.any(np.abs(expected) > JOINT.tau_max))

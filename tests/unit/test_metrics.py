@@ -1,4 +1,5 @@
 """Unit tests for pipeline.metrics on small hand-built inputs (answers worked out in the comments)."""
+
 from __future__ import annotations
 
 import math
@@ -200,8 +201,12 @@ def test_non_finite_values_count_as_violations():
         (lambda a: dict(a, fresh=np.array([True, False, True])), "fresh"),
         (lambda a: dict(a, fresh=np.array([1, 0])), "fresh"),
         (lambda a: dict(a, history={"dq": np.zeros((2, 2, 7))}), "history"),
-        (lambda a: dict(a, history={"dq": np.zeros((3, 2, 7)), "tau": np.zeros((3, 1, 7)),
-                                     "ticks": np.zeros(3, int)}), r"history\['dq'\]"),
+        (
+            lambda a: dict(
+                a, history={"dq": np.zeros((3, 2, 7)), "tau": np.zeros((3, 1, 7)), "ticks": np.zeros(3, int)}
+            ),
+            r"history\['dq'\]",
+        ),
     ],
 )
 def test_constraint_violations_rejects_bad_shapes(change, match):
@@ -314,8 +319,17 @@ def reach_table():
     ]
     return pd.DataFrame(
         [
-            {"episode": e, "step": s, "ee_x": ee[0], "ee_y": ee[1], "ee_z": ee[2],
-             "goal_x": g[0], "goal_y": g[1], "goal_z": g[2], "success": ok}
+            {
+                "episode": e,
+                "step": s,
+                "ee_x": ee[0],
+                "ee_y": ee[1],
+                "ee_z": ee[2],
+                "goal_x": g[0],
+                "goal_y": g[1],
+                "goal_z": g[2],
+                "success": ok,
+            }
             for e, s, ee, g, ok in rows
         ]
     )
@@ -358,9 +372,20 @@ def test_success_accepts_zero_one_and_rejects_other_values():
 def test_push_distance_is_object_to_goal():
     # ee sits on the goal, the object 0.06 / 0.08 away: distance sqrt(0.06^2 + 0.08^2) = 0.1 m = 10 cm.
     df = pd.DataFrame(
-        {"episode": [0, 0], "step": [0, 1], "ee_x": [0.3, 0.3], "ee_y": [0.0, 0.0], "ee_z": [0.1, 0.1],
-         "obj_x": [0.0, 0.36], "obj_y": [0.0, 0.08], "obj_z": [0.1, 0.1],
-         "goal_x": [0.3, 0.3], "goal_y": [0.0, 0.0], "goal_z": [0.1, 0.1], "success": [False, False]}
+        {
+            "episode": [0, 0],
+            "step": [0, 1],
+            "ee_x": [0.3, 0.3],
+            "ee_y": [0.0, 0.0],
+            "ee_z": [0.1, 0.1],
+            "obj_x": [0.0, 0.36],
+            "obj_y": [0.0, 0.08],
+            "obj_z": [0.1, 0.1],
+            "goal_x": [0.3, 0.3],
+            "goal_y": [0.0, 0.0],
+            "goal_z": [0.1, 0.1],
+            "success": [False, False],
+        }
     )
     np.testing.assert_allclose(final_distances(df).to_numpy(), [0.1], atol=1e-12)
     assert accuracy_cm(df, successful_only=False) == pytest.approx(10.0)
@@ -400,9 +425,14 @@ def test_ecv_missing_columns():
 
 def nte_table():
     return pd.DataFrame(
-        {"episode": [0, 0], "step": [0, 1],
-         "target_0": [0.5, -1.0], "target_1": [4.0, 10.0],
-         "next_feedback_0": [0.0, 0.0], "next_feedback_1": [6.0, 9.0]}
+        {
+            "episode": [0, 0],
+            "step": [0, 1],
+            "target_0": [0.5, -1.0],
+            "target_1": [4.0, 10.0],
+            "next_feedback_0": [0.0, 0.0],
+            "next_feedback_1": [6.0, 9.0],
+        }
     )
 
 

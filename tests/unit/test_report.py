@@ -5,6 +5,7 @@ and std exactly (values mean - std, mean, mean + std) and whose 2 other seeds ho
 the table must reproduce the paper's Table `tab:sim2real` cell for cell, and only if the best-3
 selection, the units and the std are right.
 """
+
 from __future__ import annotations
 
 import json
@@ -16,13 +17,14 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.report import claims, collect, tables, write_report
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES as SPACE_ORDER
+from pipeline.report import claims, collect, tables, write_report
 from pipeline.report.collect import METRIC_KEYS, IncompleteRunWarning
 
 TEX = Path(__file__).resolve().parents[3] / "shared" / "reference" / "action-space-study.tex"
-TEX_COLUMNS = [("reach", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv", "ote_rad")] + \
-              [("push", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv")]
+TEX_COLUMNS = [("reach", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv", "ote_rad")] + [
+    ("push", k) for k in ("sr_sim", "sr_real", "acc_cm", "ecv")
+]
 ER_OFFSETS = (3.0, 0.5, 2.0, 0.0, 1.0)  # per seed: seeds 0, 2, 4 are the best three
 BEST_SEEDS = (0, 2, 4)
 WILD = {"sr_sim": 0.0, "sr_real": 0.0, "acc_real_cm": 50.0, "ecv_sim": 1.0, "ote_rad": 5.0}
@@ -30,15 +32,31 @@ WILD = {"sr_sim": 0.0, "sr_real": 0.0, "acc_real_cm": 50.0, "ecv_sim": 1.0, "ote
 
 # --- building run folders ------------------------------------------------------------------------
 
+
 def curve_for(level: float, tau: float, n: int = 20, step: float = 2e4) -> pd.DataFrame:
     frames = step * np.arange(1, n + 1)
     er = level * (1 - np.exp(-frames / tau))
-    return pd.DataFrame({"iteration": np.arange(n), "frames": frames, "er_mean": er, "er_std": 0.1,
-                         "success": 0.5, "seconds": np.arange(n) * 1.0})
+    return pd.DataFrame(
+        {
+            "iteration": np.arange(n),
+            "frames": frames,
+            "er_mean": er,
+            "er_std": 0.1,
+            "success": 0.5,
+            "seconds": np.arange(n) * 1.0,
+        }
+    )
 
 
-def write_run(root: Path, task: str, space: str, seed: int, metrics: dict,
-              curve: pd.DataFrame | None = None, velocity_fraction: float | None = None) -> Path:
+def write_run(
+    root: Path,
+    task: str,
+    space: str,
+    seed: int,
+    metrics: dict,
+    curve: pd.DataFrame | None = None,
+    velocity_fraction: float | None = None,
+) -> Path:
     run = root / task / space / f"seed{seed}"
     run.mkdir(parents=True)
     full = {k: None for k in METRIC_KEYS} | {"ecv_breakdown_sim": None, "ecv_breakdown_real": None}
@@ -56,8 +74,11 @@ def write_run(root: Path, task: str, space: str, seed: int, metrics: dict,
 def er_level(task: str, space: str) -> float:
     """Push: Cartesian spaces learn to a higher reward; velocity spaces above position ones."""
     info = collect.describe_space(space)
-    return 10.0 + (2.0 if task == "push" and info["domain"] == "cartesian" else 0.0) \
+    return (
+        10.0
+        + (2.0 if task == "push" and info["domain"] == "cartesian" else 0.0)
         + (1.0 if info["order"] == "velocity" else 0.0)
+    )
 
 
 def build_paper_study(root: Path) -> None:
@@ -70,8 +91,9 @@ def build_paper_study(root: Path) -> None:
             level = er_level(task, space) + offset
             if seed in rank:
                 sign = (-1.0, 0.0, 1.0)[rank[seed]]
-                metrics = {c.metric: (ref[f"{c.key}_mean"] + sign * ref[f"{c.key}_std"]) / c.scale
-                           for c in tables.COLUMNS}
+                metrics = {
+                    c.metric: (ref[f"{c.key}_mean"] + sign * ref[f"{c.key}_std"]) / c.scale for c in tables.COLUMNS
+                }
                 metrics |= {"nte_sim": 0.1, "nte_real": 0.1}
             else:
                 metrics = dict(WILD)
@@ -87,9 +109,15 @@ def build_sweep(root: Path) -> None:
         sweep_root = root / f"vf{fraction}"
         for seed in range(3):
             for space, sr, nte in [("oi_delta_jv", 0.9, 0.05), ("mi_delta_jv", mi_sr, 0.2 * fraction + 0.1)]:
-                write_run(sweep_root, "push", space, seed,
-                          {"sr_real": sr + 0.01 * seed, "nte_real": nte, "er_final": 1.0 + seed},
-                          curve_for(1.0 + seed, 1e5), velocity_fraction=fraction)
+                write_run(
+                    sweep_root,
+                    "push",
+                    space,
+                    seed,
+                    {"sr_real": sr + 0.01 * seed, "nte_real": nte, "er_final": 1.0 + seed},
+                    curve_for(1.0 + seed, 1e5),
+                    velocity_fraction=fraction,
+                )
 
 
 @pytest.fixture(scope="module")
@@ -124,6 +152,7 @@ def tex_table() -> tuple[dict, dict]:
 
 # --- the paper's reference numbers ---------------------------------------------------------------
 
+
 def test_paper_reference_is_complete():
     paper = tables.load_paper_table()
     assert len(paper) == 26
@@ -131,7 +160,13 @@ def test_paper_reference_is_complete():
     stats = [c for c in paper.columns if c.endswith(("_mean", "_std"))]
     reach, push = paper[paper["task"] == "reach"], paper[paper["task"] == "push"]
     assert reach[stats].notna().all().all()
-    assert push[[c for c in stats if not c.startswith("ote")]].drop(push.index[push["action_space"] == "jt"]).notna().all().all()
+    assert (
+        push[[c for c in stats if not c.startswith("ote")]]
+        .drop(push.index[push["action_space"] == "jt"])
+        .notna()
+        .all()
+        .all()
+    )
     jt_push = push[push["action_space"] == "jt"].iloc[0]
     assert math.isnan(jt_push["sr_real_mean"]) and math.isnan(jt_push["acc_cm_std"])
     assert (jt_push["sr_sim_mean"], jt_push["sr_sim_std"], jt_push["ecv_mean"]) == (40, 49, 89)
@@ -153,6 +188,7 @@ def test_paper_reference_matches_the_tex():
 
 
 # --- collecting runs -----------------------------------------------------------------------------
+
 
 def test_best_three_by_er_final_are_evaluated(tmp_path):
     er = [1.0, 5.0, 3.0, 4.0, 2.0]  # best three: seeds 1, 3, 2
@@ -190,8 +226,14 @@ def test_incomplete_folders_are_skipped_with_a_warning(tmp_path):
     assert math.isnan(found.runs.set_index("seed").loc[3, "er_final"])
     assert sorted(found.curves["seed"].unique()) == [0, 1, 2, 3]  # curves count without metrics
     text = "\n".join(found.problems)
-    for expected in ("seed1/metrics.json: unreadable", "seed2/metrics.json: missing", "non-numeric er_final",
-                     "config says task='push'", "seed4/metrics.json: missing", "absent: runs root does not exist"):
+    for expected in (
+        "seed1/metrics.json: unreadable",
+        "seed2/metrics.json: missing",
+        "non-numeric er_final",
+        "config says task='push'",
+        "seed4/metrics.json: missing",
+        "absent: runs root does not exist",
+    ):
         assert expected in text
 
 
@@ -205,6 +247,7 @@ def test_curve_summaries():
 
 # --- the table -----------------------------------------------------------------------------------
 
+
 def test_table_reproduces_the_paper_cell_for_cell(study):
     table = study["table"]
     known = table.dropna(subset=["paper_mean"])
@@ -214,7 +257,9 @@ def test_table_reproduces_the_paper_cell_for_cell(study):
         assert round(row["mean"], d) == pytest.approx(row["paper_mean"]), (row["task"], row["label"], row["column"])
         assert round(row["std"], d) == pytest.approx(row["paper_std"]), (row["task"], row["label"], row["column"])
         assert row["n"] == 3 and row["n_runs"] == 5
-    jt_push = table[(table["task"] == "push") & (table["action_space"] == "jt") & (table["column"] == "sr_real")].iloc[0]
+    jt_push = table[(table["task"] == "push") & (table["action_space"] == "jt") & (table["column"] == "sr_real")].iloc[
+        0
+    ]
     assert jt_push["n"] == 0 and math.isnan(jt_push["mean"])
     assert set(table[table["task"] == "push"]["column"]) == {"sr_sim", "sr_real", "acc_cm", "ecv"}
 
@@ -252,15 +297,22 @@ def test_report_files(study):
 
 def test_figures_are_nonempty_pngs(study):
     names = {p.name for p in study["result"]["figures"]}
-    assert names == {"er_curves_reach.png", "er_curves_push.png", "er_aggregates_reach.png",
-                     "er_aggregates_push.png", "nte_sim_vs_sr_real.png", "nte_real_vs_sr_real.png",
-                     "robustness_velocity_limit.png"}
+    assert names == {
+        "er_curves_reach.png",
+        "er_curves_push.png",
+        "er_aggregates_reach.png",
+        "er_aggregates_push.png",
+        "nte_sim_vs_sr_real.png",
+        "nte_real_vs_sr_real.png",
+        "robustness_velocity_limit.png",
+    }
     for path in study["result"]["figures"]:
         data = Path(path).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
 
 
 # --- the claims ----------------------------------------------------------------------------------
+
 
 def test_claims_on_the_paper_like_study_match_the_paper_and_the_synthetic_design(study):
     ours, on_paper = study["result"]["claims"], study["result"]["paper_claims"]
@@ -271,8 +323,13 @@ def test_claims_on_the_paper_like_study_match_the_paper_and_the_synthetic_design
         if status != claims.INSUFFICIENT:
             assert ours[claim_id] == status, claim_id
     # Learning curves and the sweep were built for these outcomes.
-    for claim_id in ("push_cartesian_sample_efficient", "velocity_more_sample_efficient", "jt_fastest_reach",
-                     "oi_delta_jv_more_robust", "oi_delta_jv_lower_nte_in_sweep"):
+    for claim_id in (
+        "push_cartesian_sample_efficient",
+        "velocity_more_sample_efficient",
+        "jt_fastest_reach",
+        "oi_delta_jv_more_robust",
+        "oi_delta_jv_lower_nte_in_sweep",
+    ):
         assert ours[claim_id] == claims.SUPPORTED, claim_id
     assert ours["low_nte_transfers_better"] == claims.NOT_SUPPORTED  # NTE is flat at 0.1
     text = (study["out"] / "claims.md").read_text()
@@ -296,8 +353,10 @@ def runs_frame(rows: list[dict]) -> pd.DataFrame:
 
 
 def test_jv_lowest_ecv_follows_the_data():
-    rows = [{"task": "reach", "action_space": s, "ecv_sim": e}
-            for s, e in [("jv", 0.1), ("oi_delta_jv", 0.2), ("jp", 0.9), ("cv", 0.3)]]
+    rows = [
+        {"task": "reach", "action_space": s, "ecv_sim": e}
+        for s, e in [("jv", 0.1), ("oi_delta_jv", 0.2), ("jp", 0.9), ("cv", 0.3)]
+    ]
     assert claims.jv_lowest_ecv(runs_frame(rows)).status == claims.SUPPORTED
     rows[-1]["ecv_sim"] = 0.05
     verdict = claims.jv_lowest_ecv(runs_frame(rows))
@@ -307,8 +366,11 @@ def test_jv_lowest_ecv_follows_the_data():
 
 
 def test_jp_loses_sr_follows_the_data():
-    rows = [{"task": t, "action_space": s, "sr_sim": 1.0, "sr_real": r}
-            for t in ("reach", "push") for s, r in [("jp", 0.1), ("jv", 0.9), ("cp", 0.5)]]
+    rows = [
+        {"task": t, "action_space": s, "sr_sim": 1.0, "sr_real": r}
+        for t in ("reach", "push")
+        for s, r in [("jp", 0.1), ("jv", 0.9), ("cp", 0.5)]
+    ]
     assert claims.jp_loses_sr(runs_frame(rows)).status == claims.SUPPORTED
     rows[3]["sr_real"] = 0.6  # push JP keeps 60%
     verdict = claims.jp_loses_sr(runs_frame(rows))
@@ -326,7 +388,9 @@ def test_single_space_extremes_follow_the_data():
 
 def test_sim_sr_ordering_claim_follows_the_data():
     spaces = ["jp", "jv", "cp", "cv", "jt"]
-    same = [{"task": "reach", "action_space": s, "sr_sim": 0.5 + 0.1 * i, "sr_real": 0.1 * i} for i, s in enumerate(spaces)]
+    same = [
+        {"task": "reach", "action_space": s, "sr_sim": 0.5 + 0.1 * i, "sr_real": 0.1 * i} for i, s in enumerate(spaces)
+    ]
     assert claims.sim_sr_does_not_predict_real(runs_frame(same)).status == claims.NOT_SUPPORTED
     reversed_ = [r | {"sr_real": 0.5 - r["sr_real"]} for r in same]
     assert claims.sim_sr_does_not_predict_real(runs_frame(reversed_)).status == claims.SUPPORTED
@@ -336,8 +400,15 @@ def test_sim_sr_ordering_claim_follows_the_data():
 def test_majority_claims_count_families():
     def ote(values):
         return runs_frame([{"task": "reach", "action_space": s, "ote_rad": v} for s, v in values.items()])
-    mostly = {"oi_delta_jp": 0.4, "mi_delta_jp": 0.1, "oi_delta_jv": 0.2, "mi_delta_jv": 0.1,
-              "oi_delta_cp": 0.2, "mi_delta_cp": 0.3}
+
+    mostly = {
+        "oi_delta_jp": 0.4,
+        "mi_delta_jp": 0.1,
+        "oi_delta_jv": 0.2,
+        "mi_delta_jv": 0.1,
+        "oi_delta_cp": 0.2,
+        "mi_delta_cp": 0.3,
+    }
     verdict = claims.mi_lower_ote_than_oi(ote(mostly))
     assert verdict.status == claims.SUPPORTED and verdict.note.startswith("holds in 2 of 3")
     mostly["mi_delta_jv"] = 0.5
@@ -346,8 +417,10 @@ def test_majority_claims_count_families():
 
 
 def test_cartesian_sample_efficiency_follows_the_curves():
-    rows = [{"task": "push", "action_space": s, "er_auc": a, "er_max": m}
-            for s, a, m in [("jp", 1.0, 2.0), ("jv", 2.0, 3.0), ("cp", 3.0, 4.0), ("cv", 4.0, 5.0)]]
+    rows = [
+        {"task": "push", "action_space": s, "er_auc": a, "er_max": m}
+        for s, a, m in [("jp", 1.0, 2.0), ("jv", 2.0, 3.0), ("cp", 3.0, 4.0), ("cv", 4.0, 5.0)]
+    ]
     assert claims.push_cartesian_sample_efficient(runs_frame(rows)).status == claims.SUPPORTED
     rows[2]["er_max"] = 0.0  # Cartesian learns faster but peaks lower
     assert claims.push_cartesian_sample_efficient(runs_frame(rows)).status == claims.NOT_SUPPORTED
@@ -356,8 +429,11 @@ def test_cartesian_sample_efficiency_follows_the_curves():
 
 
 def test_velocity_robustness_follows_the_sweep():
-    rows = [{"task": "push", "action_space": s, "velocity_fraction": f, "sr_real": sr}
-            for f, mi in [(0.5, 0.9), (1.0, 0.2)] for s, sr in [("oi_delta_jv", 0.8), ("mi_delta_jv", mi)]]
+    rows = [
+        {"task": "push", "action_space": s, "velocity_fraction": f, "sr_real": sr}
+        for f, mi in [(0.5, 0.9), (1.0, 0.2)]
+        for s, sr in [("oi_delta_jv", 0.8), ("mi_delta_jv", mi)]
+    ]
     assert claims.oi_delta_jv_more_robust(runs_frame(rows)).status == claims.SUPPORTED
     steady_mi = [r | {"sr_real": 0.5} if r["action_space"] == "mi_delta_jv" else r for r in rows]
     assert claims.oi_delta_jv_more_robust(runs_frame(steady_mi)).status == claims.NOT_SUPPORTED
@@ -366,10 +442,24 @@ def test_velocity_robustness_follows_the_sweep():
 
 # --- partial data --------------------------------------------------------------------------------
 
+
 def test_a_single_run_still_makes_a_report(tmp_path):
-    write_run(tmp_path / "runs", "reach", "jv", 0,
-              {"er_final": 5.0, "sr_sim": 1.0, "sr_real": 0.9, "acc_real_cm": 1.2, "ecv_sim": 0.0, "ote_rad": 0.03,
-               "nte_sim": 0.1}, curve_for(5.0, 1e5))
+    write_run(
+        tmp_path / "runs",
+        "reach",
+        "jv",
+        0,
+        {
+            "er_final": 5.0,
+            "sr_sim": 1.0,
+            "sr_real": 0.9,
+            "acc_real_cm": 1.2,
+            "ecv_sim": 0.0,
+            "ote_rad": 0.03,
+            "nte_sim": 0.1,
+        },
+        curve_for(5.0, 1e5),
+    )
     result = write_report(tmp_path / "runs", tmp_path / "out")
     assert result["n_runs"] == 1
     assert set(result["claims"].values()) <= {claims.INSUFFICIENT, claims.SUPPORTED, claims.NOT_SUPPORTED}
@@ -394,6 +484,7 @@ def test_no_runs_at_all(tmp_path):
 
 # --- several twin draws and the gap budget -------------------------------------------------------
 
+
 def _with_draws(run: Path, draws: dict) -> None:
     """Add `real_draws` (seed -> sr_real) to a run's metrics.json, sr_real their mean."""
     metrics = json.loads((run / "metrics.json").read_text())
@@ -407,7 +498,9 @@ def test_real_columns_show_seeds_and_draws(tmp_path):
         _with_draws(write_run(tmp_path, "reach", "jv", seed, {"er_final": 1.0, "sr_sim": 1.0}), draws)
     found = collect.collect(tmp_path)
     assert len(found.draws) == 4 and set(found.draws["twin_seed"]) == {"1", "2"}
-    cell = tables.build_table(found.runs, tables.load_paper_table(), draws=found.draws).set_index(["task", "action_space", "column"])
+    cell = tables.build_table(found.runs, tables.load_paper_table(), draws=found.draws).set_index(
+        ["task", "action_space", "column"]
+    )
     sr_real = cell.loc[("reach", "jv", "sr_real")]
     assert sr_real["mean"] == pytest.approx(50.0)  # the mean over seeds of their means over draws
     assert sr_real["std"] == pytest.approx(np.std([20, 40, 60, 80], ddof=1))  # over every (seed, draw) pair
@@ -417,10 +510,17 @@ def test_real_columns_show_seeds_and_draws(tmp_path):
 
 
 def _gap_json(run: Path, budget: dict, selected: bool = True) -> None:
-    factors = {name: {"label": name.replace("_", " "), "sr_removed": removed, "sr_alone": alone}
-               for name, (removed, alone) in budget.items()}
-    (run / "gap.json").write_text(json.dumps({"selected": selected, "factors": factors, "sr_twin_gap": 0.3, "sr_ideal_gap": 0.0}
-                                             if selected else {"selected": False}))
+    factors = {
+        name: {"label": name.replace("_", " "), "sr_removed": removed, "sr_alone": alone}
+        for name, (removed, alone) in budget.items()
+    }
+    (run / "gap.json").write_text(
+        json.dumps(
+            {"selected": selected, "factors": factors, "sr_twin_gap": 0.3, "sr_ideal_gap": 0.0}
+            if selected
+            else {"selected": False}
+        )
+    )
 
 
 def test_gap_budget_table_and_figure(tmp_path):
@@ -433,7 +533,9 @@ def test_gap_budget_table_and_figure(tmp_path):
     gap = pd.read_csv(tmp_path / "out" / "gap.csv")
     jv = gap[gap["action_space"] == "jv"].set_index("factor")
     assert list(jv.index) == list(budget) and set(jv["n"]) == {2}
-    assert jv.loc["rate_limit", "removed"] == pytest.approx(30.0) and jv.loc["rate_limit", "alone"] == pytest.approx(20.0)
+    assert jv.loc["rate_limit", "removed"] == pytest.approx(30.0) and jv.loc["rate_limit", "alone"] == pytest.approx(
+        20.0
+    )
     assert set(gap["action_space"]) == {"jv", "mi_delta_jp"}  # cp's seed was not chosen for the robot
     markdown = (tmp_path / "out" / "gap.md").read_text()
     assert "| JV | 2 | +0 | +30 | +10 / +0 | +30 / +20 | +0 / +0 |" in markdown

@@ -1,5 +1,6 @@
 """Every reward term of pipeline/envs/rewards.py on cases computed by hand (the arithmetic in comments),
 then the reach and push sums of pipeline/envs/tasks.py."""
+
 from __future__ import annotations
 
 import math
@@ -7,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.envs import rewards
 from pipeline.config import RewardConfig
+from pipeline.envs import rewards
 from pipeline.envs.tasks import Push, Reach, WorldState
 from pipeline.robot.limits import JOINT, Q_DEFAULT
 
@@ -78,8 +79,19 @@ def test_collision_penalty():
     np.testing.assert_allclose(rewards.collision_penalty(z, 0.02, 2.0), [2.0, 0.0, 0.0, 2.0])
 
 
-SCALES = RewardConfig(distance=2.0, length_scale=0.1, exact=1.0, exact_epsilon=0.15, velocity=0.5, smoothness=0.1,
-                      neutral=0.2, limit=0.0, push=3.0, collision=4.0, collision_height=0.02)
+SCALES = RewardConfig(
+    distance=2.0,
+    length_scale=0.1,
+    exact=1.0,
+    exact_epsilon=0.15,
+    velocity=0.5,
+    smoothness=0.1,
+    neutral=0.2,
+    limit=0.0,
+    push=3.0,
+    collision=4.0,
+    collision_height=0.02,
+)
 
 
 def _reach() -> Reach:
@@ -101,8 +113,12 @@ def test_reach_reward_is_the_sum_of_its_terms():
 
 def test_reach_success_and_observation():
     task = _reach()
-    s = WorldState(np.zeros((2, 7)), np.zeros((2, 7)), ee=np.array([[0.5, 0, 0.4], [0.5, 0, 0.4]]),
-                   goal=np.array([[0.5, 0, 0.42], [0.5, 0, 0.45]]))
+    s = WorldState(
+        np.zeros((2, 7)),
+        np.zeros((2, 7)),
+        ee=np.array([[0.5, 0, 0.4], [0.5, 0, 0.4]]),
+        goal=np.array([[0.5, 0, 0.42], [0.5, 0, 0.45]]),
+    )
     # d = 0.02 < 0.03: success; d = 0.05: not
     np.testing.assert_array_equal(task.success(s), [True, False])
     obs = task.observe(s)
@@ -111,14 +127,29 @@ def test_reach_success_and_observation():
 
 
 def _push() -> Push:
-    return Push(SCALES, success_epsilon=0.05, goal_low=[0.35, -0.25, 0.03], goal_high=[0.7, 0.25, 0.03], init_noise=0.0,
-                object_low=[0.4, -0.15], object_high=[0.6, 0.15], object_half_size=0.03, min_goal_distance=0.1)
+    return Push(
+        SCALES,
+        success_epsilon=0.05,
+        goal_low=[0.35, -0.25, 0.03],
+        goal_high=[0.7, 0.25, 0.03],
+        init_noise=0.0,
+        object_low=[0.4, -0.15],
+        object_high=[0.6, 0.15],
+        object_half_size=0.03,
+        min_goal_distance=0.1,
+    )
 
 
 def test_push_reward_is_the_sum_of_its_terms():
     q = Q_DEFAULT[None]
-    s = WorldState(q, np.zeros((1, 7)), ee=np.array([[0.5, 0.0, 0.01]]), goal=np.array([[0.7, 0.0, 0.03]]),
-                   obj=np.array([[0.5, 0.0, 0.03]]), obj_quat=np.array([[1.0, 0, 0, 0]]))
+    s = WorldState(
+        q,
+        np.zeros((1, 7)),
+        ee=np.array([[0.5, 0.0, 0.01]]),
+        goal=np.array([[0.7, 0.0, 0.03]]),
+        obj=np.array([[0.5, 0.0, 0.03]]),
+        obj_quat=np.array([[1.0, 0, 0, 0]]),
+    )
     a = np.zeros((1, 7))
     # ee to object: d = 0.02: r_dist = 2 / (1 + 0.04) = 1.923077; r_exact (0.02 < 0.15, dq = 0) = 1 + 1 = 2
     # object to goal: 0.2: r_push = 3 / (1 + 4) = 0.6
@@ -153,8 +184,14 @@ def test_initial_configuration_noise(noise):
 def test_reward_terms_are_named_and_sum_to_the_reward():
     rng = np.random.default_rng(5)
     for task in (_reach(), _push()):
-        s = WorldState(q=rng.normal(size=(4, 7)), dq=rng.normal(size=(4, 7)), ee=rng.uniform(0, 0.5, (4, 3)),
-                       goal=rng.uniform(0, 0.5, (4, 3)), obj=rng.uniform(0, 0.5, (4, 3)), obj_quat=np.tile([1.0, 0, 0, 0], (4, 1)))
+        s = WorldState(
+            q=rng.normal(size=(4, 7)),
+            dq=rng.normal(size=(4, 7)),
+            ee=rng.uniform(0, 0.5, (4, 3)),
+            goal=rng.uniform(0, 0.5, (4, 3)),
+            obj=rng.uniform(0, 0.5, (4, 3)),
+            obj_quat=np.tile([1.0, 0, 0, 0], (4, 1)),
+        )
         a, a_previous = rng.uniform(-1, 1, (4, 7)), rng.uniform(-1, 1, (4, 7))
         terms = task.reward_terms(s, a, a_previous)
         assert tuple(terms) == task.reward_names

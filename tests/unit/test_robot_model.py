@@ -2,6 +2,7 @@
 
 No simulation: MuJoCo only evaluates kinematics and dynamics at given states (mj_forward).
 """
+
 from __future__ import annotations
 
 import mujoco
@@ -32,8 +33,13 @@ def _mujoco_reference(model: mujoco.MjModel, q: np.ndarray):
     mujoco.mj_jacSite(model, data, jac_pos, jac_rot, site)
     jacobian = np.vstack([jac_pos, jac_rot])[:, :N_JOINTS]
     # At zero velocity the bias force is gravity alone; qfrc_gravcomp is what the actuators add back.
-    return (data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy(), jacobian,
-            data.qfrc_bias[:N_JOINTS].copy(), data.qfrc_gravcomp[:N_JOINTS].copy())
+    return (
+        data.site_xpos[site].copy(),
+        data.site_xmat[site].reshape(3, 3).copy(),
+        jacobian,
+        data.qfrc_bias[:N_JOINTS].copy(),
+        data.qfrc_gravcomp[:N_JOINTS].copy(),
+    )
 
 
 def _pinocchio_reference(model, data, q: np.ndarray):

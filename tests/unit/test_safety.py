@@ -1,4 +1,5 @@
 """Safety layer: libfranka's low-pass filter and (tightened, tracking) joint rate limiter, batched."""
+
 from __future__ import annotations
 
 import math
@@ -38,8 +39,11 @@ def _roundoff(outputs: np.ndarray, dt: float, order: int) -> float:
 
 def _assert_within_limits(q0, outputs, dt, limiter: JointRateLimiter):
     dq, ddq, dddq = _derivatives(q0, outputs, dt)
-    for name, x, limit, order in (("velocity", dq, limiter.dq_max, 1), ("acceleration", ddq, limiter.ddq_max, 2),
-                                  ("jerk", dddq, limiter.dddq_max, 3)):
+    for name, x, limit, order in (
+        ("velocity", dq, limiter.dq_max, 1),
+        ("acceleration", ddq, limiter.ddq_max, 2),
+        ("jerk", dddq, limiter.dddq_max, 3),
+    ):
         excess = np.max(np.abs(x) - limit)
         assert excess <= _roundoff(outputs, dt, order), f"{name} limit exceeded by {excess:g}"
 
@@ -129,7 +133,8 @@ def test_filter_rejects_nonfinite_and_bad_parameters():
 # Rate limiter
 
 _q0 = st.lists(st.floats(-0.9, 0.9), min_size=7, max_size=7).map(
-    lambda u: (JOINT.q_min + JOINT.q_max) / 2 + np.array(u) * (JOINT.q_max - JOINT.q_min) / 2)
+    lambda u: (JOINT.q_min + JOINT.q_max) / 2 + np.array(u) * (JOINT.q_max - JOINT.q_min) / 2
+)
 
 
 @st.composite
@@ -139,7 +144,9 @@ def wild_targets(draw):
     n_segments = draw(st.integers(1, 8))
     lengths = draw(st.lists(st.integers(1, 50), min_size=n_segments, max_size=n_segments))
     offsets = draw(arrays(np.float64, (n_segments, n_worlds, 7), elements=st.floats(-1.0, 1.0)))
-    scales = draw(st.lists(st.sampled_from([1e-4, 1e-3, 1e-2, 0.1, 1.0, 20.0]), min_size=n_segments, max_size=n_segments))
+    scales = draw(
+        st.lists(st.sampled_from([1e-4, 1e-3, 1e-2, 0.1, 1.0, 20.0]), min_size=n_segments, max_size=n_segments)
+    )
     jitter = draw(st.sampled_from([0.0, 1e-3, 0.1, 1.0]))
     seed = draw(st.integers(0, 2**31 - 1))
     q0 = np.repeat(draw(_q0)[None], n_worlds, axis=0)
@@ -149,8 +156,12 @@ def wild_targets(draw):
 
 
 @PROPERTY
-@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]), margin=st.sampled_from([1.0, 0.5, 0.1]),
-       mode=st.sampled_from(MODES))
+@given(
+    data=wild_targets(),
+    dt=st.sampled_from([1e-3, 4e-3]),
+    margin=st.sampled_from([1.0, 0.5, 0.1]),
+    mode=st.sampled_from(MODES),
+)
 def test_limiter_never_exceeds_limits(data, dt, margin, mode):
     # Whatever velocity a mode commands, the velocity-level limiting keeps every limit.
     q0, targets = data
@@ -163,8 +174,11 @@ def test_limiter_never_exceeds_limits(data, dt, margin, mode):
 
 
 @SMALL
-@given(data=wild_targets(), dt=st.sampled_from([1e-3, 4e-3]),
-       modes=st.tuples(st.sampled_from(MODES), st.sampled_from(MODES)))
+@given(
+    data=wild_targets(),
+    dt=st.sampled_from([1e-3, 4e-3]),
+    modes=st.tuples(st.sampled_from(MODES), st.sampled_from(MODES)),
+)
 def test_limiter_output_passes_a_second_limiter_unchanged(data, dt, modes):
     # The output rides the limits (and their boundary) wherever the targets jump: a sharp passthrough check.
     q0, targets = data
@@ -190,8 +204,18 @@ def smooth_signals(draw):
     q0 = draw(_q0)
     dq, ddq, dddq = (x[:, 0] for x in _derivatives(np.zeros((1, 7)), shape[:, None], dt))
     with np.errstate(divide="ignore", over="ignore"):
-        scale = fraction * margin * np.min([JOINT.dq_max / np.abs(dq).max(0), JOINT.ddq_max / np.abs(ddq).max(0),
-                                            JOINT.dddq_max / np.abs(dddq).max(0)], axis=0)
+        scale = (
+            fraction
+            * margin
+            * np.min(
+                [
+                    JOINT.dq_max / np.abs(dq).max(0),
+                    JOINT.ddq_max / np.abs(ddq).max(0),
+                    JOINT.dddq_max / np.abs(dddq).max(0),
+                ],
+                axis=0,
+            )
+        )
     scale = np.where(np.isfinite(scale), scale, 0.0)
     return q0[None], (q0 + scale * shape)[:, None], dt, margin
 
@@ -233,8 +257,9 @@ def _time_optimal_to_dq_max(dt: float) -> np.ndarray:
         # more than roundoff: exactly on them, its own finite-difference jerk at 0.5 ms is ~1e-9 (relative)
         # above the limit, the limiter rightly clips that, and catching up grows it to ~1e-8 rad.
         up = up * (v / (up.sum() * dt)) * (1 - 1e-6)
-        columns.append(np.concatenate([up, np.zeros(20), -up[::-1], np.zeros(5), -up, np.zeros(20), up[::-1],
-                                       np.zeros(10)]))
+        columns.append(
+            np.concatenate([up, np.zeros(20), -up[::-1], np.zeros(5), -up, np.zeros(20), up[::-1], np.zeros(10)])
+        )
     n = max(map(len, columns))
     return np.stack([np.pad(c, (0, n - len(c))) for c in columns], axis=1)
 
@@ -298,8 +323,8 @@ def test_limiter_masked_reset_and_batch_independence():
     qs, _ = _run(batch, targets)
     for i in range(3):  # vectorised over worlds: each world as if alone
         single = JointRateLimiter(dt)
-        single.reset(q0[i:i + 1])
-        np.testing.assert_array_equal(_run(single, targets[:, i:i + 1])[0][:, 0], qs[:, i])
+        single.reset(q0[i : i + 1])
+        np.testing.assert_array_equal(_run(single, targets[:, i : i + 1])[0][:, 0], qs[:, i])
 
     names = ("q", "dq", "ddq", "q_ref", "dq_ff")
     before = {name: getattr(batch, name).copy() for name in names}
@@ -338,8 +363,14 @@ def test_limiter_defaults_margin_and_validation():
     np.testing.assert_allclose(JointRateLimiter(1e-3).k_p, 100.0, rtol=1e-12)  # J / A does not depend on the margin
     np.testing.assert_allclose(JointRateLimiter(0.02).k_p, 50.0, rtol=1e-12)  # capped at 1 / dt
     np.testing.assert_array_equal(JointRateLimiter(1e-3, k_p=40.0).k_p, 40.0)
-    for kwargs in ({"mode": "ruckig"}, {"k_p": 0.0}, {"k_p": 2000.0}, {"k_p": np.full(7, np.nan)}, {"approach": 0.0},
-                   {"approach": 1.0}):
+    for kwargs in (
+        {"mode": "ruckig"},
+        {"k_p": 0.0},
+        {"k_p": 2000.0},
+        {"k_p": np.full(7, np.nan)},
+        {"approach": 0.0},
+        {"approach": 1.0},
+    ):
         with pytest.raises(ValueError):
             JointRateLimiter(1e-3, **kwargs)
 
@@ -468,7 +499,7 @@ def test_held_step_from_rest_lands_without_overshoot_and_settles(dt, margin, fil
     late = t >= bound[None]
     assert np.all(np.abs(errors)[np.broadcast_to(late, errors.shape)] < 1e-6)
     if dt == 1e-3 and margin == 1.0:  # the stated figure: a 0.5 rad step settles within 0.7 s on every joint
-        assert np.all(np.abs(errors[int(0.7 / dt):, -2:]) < 1e-6)
+        assert np.all(np.abs(errors[int(0.7 / dt) :, -2:]) < 1e-6)
 
 
 def test_libfranka_mode_oscillates_about_a_held_target_where_tracking_settles():
@@ -480,7 +511,7 @@ def test_libfranka_mode_oscillates_about_a_held_target_where_tracking_settles():
         layer = SafetyLayer(mode=mode)
         layer.reset(q0)
         err = np.abs(np.array([layer(target)[0] for _ in range(3000)]) - target).max(axis=(1, 2))
-        windows[mode] = [err[i * 1000:(i + 1) * 1000].max() for i in range(3)]
+        windows[mode] = [err[i * 1000 : (i + 1) * 1000].max() for i in range(3)]
     first, second, third = windows["libfranka"]
     assert third > 10 * 3e-4 and third > second > first  # swings far beyond the step, and growing
     assert windows["tracking"][1] < 1e-9 and windows["tracking"][2] < 1e-12

@@ -1,4 +1,5 @@
 """scripts/: the README's learning table is what render_benchmarks.py makes of docs/bench/learning.jsonl; reward_terms.py."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -18,8 +19,9 @@ def test_the_readme_learning_table_is_the_rendered_one():
     render = _renderer()
     table = render.readme_learning_table(render.load("learning"))
     readme = (ROOT / "README.md").read_text()
-    assert render.replace_between(readme, "learning-table", table) == readme, \
+    assert render.replace_between(readme, "learning-table", table) == readme, (
         "README's learning table is stale: run python scripts/render_benchmarks.py"
+    )
 
 
 def test_replace_between_keeps_what_is_outside_the_markers():
@@ -34,8 +36,16 @@ def test_reward_terms_averages_each_term_per_window_of_frames():
     spec = importlib.util.spec_from_file_location("reward_terms", ROOT / "scripts" / "reward_terms.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    log = pd.DataFrame({"frames": [100, 200, 300, 400], "er_mean": [1.0, 3.0, 5.0, 7.0], "success": [0, 0, 1, 1],
-                        "object_lost": [0, 1, 1, 3], "reward_push": [0.1, 0.3, 0.5, 0.7], "loss_critic": [9, 9, 9, 9]})
+    log = pd.DataFrame(
+        {
+            "frames": [100, 200, 300, 400],
+            "er_mean": [1.0, 3.0, 5.0, 7.0],
+            "success": [0, 0, 1, 1],
+            "object_lost": [0, 1, 1, 3],
+            "reward_push": [0.1, 0.3, 0.5, 0.7],
+            "loss_critic": [9, 9, 9, 9],
+        }
+    )
     table = module.windows(log, 200)
     assert table["frames_to"].tolist() == [200, 400]
     assert table["er_mean"].tolist() == [2.0, 6.0] and table["reward_push"].round(6).tolist() == [0.2, 0.6]

@@ -1,6 +1,7 @@
 """The single world's fast paths equal their general counterparts bit for bit: the kinematics' N = 1
 path, envs/single.py's constraint flags and the backend's direct Batch call (the single Gymnasium env
 steps with all three)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,18 +17,28 @@ from pipeline.robot.model import load_scene
 def test_single_world_kinematics_is_the_batched_kinematics_bit_for_bit():
     kinematics = PandaKinematics(load_scene("reach", 1 / 120))
     rng = np.random.default_rng(0)
-    qs = np.concatenate([rng.uniform(JOINT.q_min, JOINT.q_max, (500, 7)), rng.uniform(-10, 10, (100, 7)),
-                         np.zeros((1, 7)), np.array([JOINT.q_min, JOINT.q_max])])
+    qs = np.concatenate(
+        [
+            rng.uniform(JOINT.q_min, JOINT.q_max, (500, 7)),
+            rng.uniform(-10, 10, (100, 7)),
+            np.zeros((1, 7)),
+            np.array([JOINT.q_min, JOINT.q_max]),
+        ]
+    )
     batched = kinematics(qs)
     for i, q in enumerate(qs):
         one = kinematics(q[None])
         for field in ("position", "rotation", "jacobian"):
-            np.testing.assert_array_equal(getattr(one, field), getattr(batched, field)[i : i + 1], err_msg=f"{field} of row {i}")
+            np.testing.assert_array_equal(
+                getattr(one, field), getattr(batched, field)[i : i + 1], err_msg=f"{field} of row {i}"
+            )
         assert one.position.shape == (1, 3) and one.rotation.shape == (1, 3, 3) and one.jacobian.shape == (1, 6, 7)
     # A 1-D configuration and float32 input take the batched path's shapes and values as before.
     np.testing.assert_array_equal(kinematics(qs[3]).jacobian, batched.jacobian[3:4])
-    np.testing.assert_array_equal(kinematics(qs[3:4].astype(np.float32)).position,
-                                  kinematics(np.repeat(qs[3:4].astype(np.float32), 2, axis=0)).position[:1])
+    np.testing.assert_array_equal(
+        kinematics(qs[3:4].astype(np.float32)).position,
+        kinematics(np.repeat(qs[3:4].astype(np.float32), 2, axis=0)).position[:1],
+    )
 
 
 def _ticks(rng, t: int, scale: float):
@@ -53,7 +64,9 @@ def test_single_world_constraint_flags_are_metrics_flags(t):
             tau[0, 0, 4] = np.inf
         fresh = np.array([step % 11 == 0])
         flags_fast, history_fast = fast(q, dq, tau, dt, history=history_fast, fresh=fresh if step % 3 else None)
-        flags_ref, history_ref = metrics.constraint_violations(q, dq, tau, dt, history=history_ref, fresh=fresh if step % 3 else None)
+        flags_ref, history_ref = metrics.constraint_violations(
+            q, dq, tau, dt, history=history_ref, fresh=fresh if step % 3 else None
+        )
         assert list(flags_fast) == list(flags_ref) == list(CONSTRAINTS)
         for name in CONSTRAINTS:
             np.testing.assert_array_equal(flags_fast[name], flags_ref[name], err_msg=f"{name} at step {step}")
