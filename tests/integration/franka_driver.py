@@ -136,7 +136,7 @@ def main() -> None:
 
         # A check that fails midway: joint 1 turns at full speed, which carries the tool out of a box
         # whose +y face is 3 cm from the start (task.init_noise=0: the start is q_def).
-        from pipeline.envs.factory import default_tool_pose
+        from pipeline.control.action_spaces import default_tool_pose
 
         y0 = float(default_tool_pose()[1])
 

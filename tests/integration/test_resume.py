@@ -102,17 +102,17 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
 @pytest.mark.parametrize(
     "space,task,expected",
     [
-        ("jv", "reach", "2a97dda70e290ab4"),
-        ("jp", "push", "08aff776aa6669fb"),
-        ("jt", "reach", "f29497c66d4a50ca"),
-        ("cp", "push", "76d0b3b98bb3c508"),
-        ("oi_delta_cp", "reach", "e509dca9bbf4dd93"),
-        ("mi_delta_jv", "push", "539d4295d2aaebf6"),
+        ("jv", "reach", "5f846c6c98ffe285"),
+        ("jp", "push", "374e2f672e4e1b91"),
+        ("jt", "reach", "79991f5fe2b8dda8"),
+        ("cp", "push", "5668f4d724aa5076"),
+        ("oi_delta_cp", "reach", "2a4ef5bd1f639a46"),
+        ("mi_delta_jv", "push", "290f9c551671a4d0"),
     ],
 )
 def test_checkpoints_from_before_the_registry_keep_their_fingerprint(space, task, expected):
     """Fingerprints computed by the code before each action space held only its own keys (commit
-    3ef2d24): its run folders still resume and evaluate."""
+    d327619, the last before the registry, with its configs): its run folders still resume and evaluate."""
     from pipeline.compose import load_config
     from pipeline.rl import ppo
 
