@@ -16,6 +16,7 @@ from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.envs.factory import make_action_space
+from pipeline.report import collect
 from pipeline.robot.limits import CONSTRAINTS
 from pipeline.runner import run_stages
 from pipeline.trajectories import validate_trajectories
@@ -48,21 +49,7 @@ RUN_FILES = (
     "metrics.json",
 )
 TABLES = ("eval_sim.parquet", "eval_real.parquet", "replay.parquet")
-METRIC_KEYS = (
-    "sr_sim",
-    "sr_real",
-    "acc_sim_cm",
-    "acc_real_cm",
-    "ecv_sim",
-    "ecv_real",
-    "nte_sim",
-    "nte_real",
-    "ote_rad",
-    "ote_m",
-    "er_final",
-    "ecv_breakdown_sim",
-    "ecv_breakdown_real",
-)
+METRIC_KEYS = collect.METRIC_KEYS + collect.BREAKDOWN_KEYS  # what the report reads from metrics.json
 
 
 @pytest.fixture(autouse=True)
