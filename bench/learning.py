@@ -128,6 +128,15 @@ def measure(
     }
 
 
+def append_row(row: dict, out: str) -> None:
+    """Print a run's JSON line and append it to `out` at once ('-': print only), so a long measurement
+    keeps every part that finished."""
+    print(json.dumps(row), flush=True)
+    if out != "-":
+        with open(out, "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", choices=["reach", "push"], default="reach")
@@ -152,11 +161,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:
             for seed in args.seeds:
-                row = measure(args.task, space, seed, Path(args.root or tmp), args.overrides, args.threads, code)
-                print(json.dumps(row), flush=True)
-                if args.out != "-":
-                    with open(args.out, "a") as f:
-                        f.write(json.dumps(row) + "\n")
+                append_row(
+                    measure(args.task, space, seed, Path(args.root or tmp), args.overrides, args.threads, code),
+                    args.out,
+                )
 
 
 if __name__ == "__main__":

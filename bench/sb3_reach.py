@@ -21,14 +21,16 @@ policy step of a world is one single-world env step.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from learning import commit  # bench/learning.py's: HEAD, '+' when pipeline/ or conf/ has uncommitted changes
+from learning import (
+    append_row,
+    commit,
+)  # bench/learning.py's: the JSON line out; HEAD, '+' when pipeline/ or conf/ is changed
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "bench" / "sb3_reach.jsonl"
@@ -204,6 +206,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    code = commit()  # the pipeline was imported now: a commit made while the runs go on is not theirs
     with tempfile.TemporaryDirectory() as tmp:
         for trainer in args.trainers:
             if trainer == "sb3":
@@ -212,11 +215,8 @@ def main() -> None:
                 row = run_torchrl(args.space, args.seed, args.frames, args.threads, Path(tmp))
             to_95 = first_reaching(row["curve"], 0.95)
             row = {"trainer": row.pop("trainer"), "task": "reach", "action_space": args.space, "seed": args.seed} | row
-            row |= {"frames_to_95": to_95[0], "seconds_to_95": to_95[1], "commit": commit()}
-            print(json.dumps(row), flush=True)
-            if args.out != "-":
-                with open(args.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
+            row |= {"frames_to_95": to_95[0], "seconds_to_95": to_95[1], "commit": code}
+            append_row(row, args.out)
 
 
 if __name__ == "__main__":

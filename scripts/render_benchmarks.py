@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 from pathlib import Path
@@ -89,17 +90,23 @@ def repeats_table(df: pd.DataFrame) -> str:
     )
 
 
+@functools.cache
+def current_setup(task: str, space: str) -> str:
+    """bench/learning.py's setup id of (task, space) at today's defaults (composed once per pair)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id
+
+    from pipeline.compose import compose_config
+
+    return setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+
+
 def learning_table(df: pd.DataFrame) -> str:
     """Per (task, space): the default-config runs of the newest setup that measured that pair (the
     config hash `setup`; rows from before it existed: the newest commit), with the paper's simulated
     success beside; rows made with overrides are listed after, as experiments."""
     from pipeline.control.action_spaces import ACTION_SPACE_NAMES
     from pipeline.report.tables import load_paper_table
-
-    sys.path.insert(0, str(ROOT / "bench"))
-    from learning import setup_id  # bench/learning.py's
-
-    from pipeline.compose import compose_config
 
     paper = load_paper_table().set_index(["task", "action_space"])
     df = df.assign(defaults=df["overrides"].map(lambda o: not o))
@@ -122,8 +129,7 @@ def learning_table(df: pd.DataFrame) -> str:
                 "precision": ",".join(sorted(set(newest["precision"]))),
                 "commit": newest["commit"].iloc[-1],
                 "current defaults": "yes"
-                if key == "setup"
-                and newest["setup"].iloc[-1] == setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+                if key == "setup" and newest["setup"].iloc[-1] == current_setup(task, space)
                 else "no",
             }
         )
@@ -151,10 +157,6 @@ def learning_table(df: pd.DataFrame) -> str:
 def readme_learning_table(df: pd.DataFrame) -> str:
     """The README's Results table: per space, both tasks' simulated success at the current defaults
     (median and min over the seeds measured), beside the paper's; '–' where no run is at the defaults."""
-    sys.path.insert(0, str(ROOT / "bench"))
-    from learning import setup_id  # bench/learning.py's
-
-    from pipeline.compose import compose_config
     from pipeline.control.action_spaces import ACTION_SPACE_NAMES
     from pipeline.report.collect import space_label, space_sort_key
     from pipeline.report.tables import load_paper_table
@@ -170,7 +172,7 @@ def readme_learning_table(df: pd.DataFrame) -> str:
         for task in ("reach", "push"):
             runs = current[(current["task"] == task) & (current["action_space"] == space)]
             if "setup" in runs:
-                runs = runs[runs["setup"] == setup_id(compose_config([f"task={task}", f"action_space={space}"]))]
+                runs = runs[runs["setup"] == current_setup(task, space)]
             else:
                 runs = runs.iloc[0:0]
             sr = 100 * runs["sr_sim"]
