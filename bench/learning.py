@@ -35,7 +35,7 @@ from pipeline.cli import run_stages
 from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
-from pipeline.rl.ppo import legacy_action_space, resolve_precision
+from pipeline.rl.ppo import drop_added_later, legacy_action_space, resolve_precision
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "bench" / "learning.jsonl"
@@ -61,6 +61,7 @@ def setup_id(cfg) -> str:
     setup = OmegaConf.to_container(cfg, resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "train")}
     kept["action_space"] = legacy_action_space(kept["action_space"])  # the form rows were hashed in before the registry
+    drop_added_later(kept)  # keys added since, at the value that reproduces the time before them
     kept["sim"].pop("n_threads")
     for key in ("torch_threads", "progress", "checkpoint_every"):
         kept["train"].pop(key)

@@ -97,6 +97,7 @@ class RewardConfig:
     limit: float = MISSING
     push: float = 0.0
     push_length_scale: float = 0.1  # push: sigma of r_push, object to goal, m
+    push_approach_offset: float = 0.0  # push: r_dist/r_exact aim this far behind the box, away from the goal, m
     collision: float = 0.0
     collision_height: float = 0.02
 
@@ -106,6 +107,10 @@ class RewardConfig:
             f"task.rewards.length_scale={self.length_scale} must be > 0 (1.0 is the paper's literal formula)",
         )
         _require(self.push_length_scale > 0, f"task.rewards.push_length_scale={self.push_length_scale} must be > 0")
+        _require(
+            self.push_approach_offset >= 0,
+            f"task.rewards.push_approach_offset={self.push_approach_offset} must be >= 0 (0: the box's centre)",
+        )
 
 
 @dataclass

@@ -20,6 +20,18 @@ def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sqrt(_squared_norm(a - b))
 
 
+def approach_point(obj: np.ndarray, goal: np.ndarray, offset: float) -> np.ndarray:
+    """The point `offset` behind the object on the table, on the side away from the goal: where a hand
+    that pushes the object toward the goal touches it. offset 0 is the object itself."""
+    if offset == 0.0:
+        return obj
+    away = obj[:, :2] - goal[:, :2]
+    away = away / np.maximum(np.sqrt(_squared_norm(away)), 1e-6)[:, None]
+    point = obj.copy()
+    point[:, :2] += offset * away
+    return point
+
+
 def distance_reward(d: np.ndarray, scale: float, length_scale: float) -> np.ndarray:
     """r_dist = lambda_r / (1 + (d / sigma)^2)."""
     return scale / (1.0 + (d / length_scale) ** 2)

@@ -155,7 +155,7 @@ class Push(Task):
 
     def reward_terms(self, s, a, a_previous):
         k = self.scales
-        reach = rewards.distance(s.ee, s.obj)
+        reach = rewards.distance(s.ee, rewards.approach_point(s.obj, s.goal, k.push_approach_offset))
         return (
             {
                 "distance": rewards.distance_reward(reach, k.distance, k.length_scale),

@@ -73,6 +73,22 @@ def legacy_action_space(space: dict) -> dict:
     return LEGACY_ACTION_SPACE | {key: value for key, value in space.items() if value is not None}
 
 
+#: Config keys added after checkpoints were first fingerprinted, with the value that reproduces the
+#: behaviour from before them: at that value a key is left out of the hash, so those checkpoints
+#: keep their fingerprint.
+ADDED_LATER = {("task", "rewards", "push_approach_offset"): 0.0}
+
+
+def drop_added_later(setup: dict) -> None:
+    for path, neutral in ADDED_LATER.items():
+        *parents, key = path
+        section = setup
+        for name in parents:
+            section = section[name]
+        if section.get(key, neutral) == neutral:
+            section.pop(key, None)
+
+
 def fingerprint(cfg: Config) -> str:
     """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
     (the budget train.frames may grow; evaluation, tracking and paths may change)."""
@@ -84,6 +100,7 @@ def fingerprint(cfg: Config) -> str:
     setup = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "seed")}
     kept["action_space"] = legacy_action_space(kept["action_space"])
+    drop_added_later(kept)
     kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly

@@ -73,6 +73,16 @@ def test_smoothness_penalty():
     np.testing.assert_allclose(rewards.smoothness_penalty(a, a_previous, 0.01), [0.01, 0.0], atol=1e-15)
 
 
+def test_approach_point():
+    obj = np.array([[0.5, 0.0, 0.03], [0.5, 0.1, 0.03], [0.5, 0.0, 0.03]])
+    goal = np.array([[0.7, 0.0, 0.03], [0.2, 0.5, 0.03], [0.5, 0.0, 0.03]])
+    # behind the object, away from the goal, on the table: goal +x -> 5 cm toward -x;
+    # goal (-0.3, +0.4) away (3-4-5) -> away (0.6, -0.8) * 0.05 = (0.03, -0.04); at the goal: the object itself
+    expected = [[0.45, 0.0, 0.03], [0.53, 0.06, 0.03], [0.5, 0.0, 0.03]]
+    np.testing.assert_allclose(rewards.approach_point(obj, goal, 0.05), expected, atol=1e-12)
+    assert rewards.approach_point(obj, goal, 0.0) is obj  # offset 0: the paper's target, the object's centre
+
+
 def test_collision_penalty():
     z = np.array([0.01, 0.02, 0.03, -0.1])
     # lambda_c 1(z < h), h = 0.02, lambda_c = 2: below -> 2; at h exactly -> 0; above -> 0; under the table -> 2
@@ -157,6 +167,24 @@ def test_push_reward_is_the_sum_of_its_terms():
     # reward = 2/1.04 + 2 + 0.6 - 4
     np.testing.assert_allclose(_push().reward(s, a, a), [2 / 1.04 + 2 + 0.6 - 4])
     np.testing.assert_array_equal(_push().success(s), [False])  # object 0.2 m from the goal
+
+
+def test_push_reach_terms_aim_behind_the_box():
+    from dataclasses import replace
+
+    task = _push()
+    task.scales = replace(SCALES, push_approach_offset=0.05)
+    s = WorldState(
+        Q_DEFAULT[None],
+        np.zeros((1, 7)),
+        ee=np.array([[0.45, 0.0, 0.03]]),  # 5 cm behind the box, the goal 20 cm ahead of it
+        goal=np.array([[0.7, 0.0, 0.03]]),
+        obj=np.array([[0.5, 0.0, 0.03]]),
+        obj_quat=np.array([[1.0, 0, 0, 0]]),
+    )
+    terms = task.reward_terms(s, np.zeros((1, 7)), np.zeros((1, 7)))
+    # at the approach point: r_dist = lambda_r = 2, r_exact = 1 + 1 (still) = 2
+    np.testing.assert_allclose([terms["distance"][0], terms["exact"][0]], [2.0, 2.0])
 
 
 def test_push_goals_keep_their_distance_from_the_object():
