@@ -25,6 +25,7 @@ rewards:
   limit: 0.1
   push: 5.0                 # scale of r_push, object to goal: at 2.0 hovering at the box paid more than pushing it (docs/learning.md)
   push_length_scale: 0.1    # sigma of r_push, m
+  push_approach_offset: 0.0 # m: r_dist and r_exact aim this far behind the box, away from the goal (0: its centre, the paper's)
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
 ppo:
