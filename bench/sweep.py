@@ -22,9 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-SPACES = (
-    "jt,jp,oi_delta_jp,mi_delta_jp,jv,oi_delta_jv,mi_delta_jv,cp,oi_delta_cp,mi_delta_cp,cv,oi_delta_cv,mi_delta_cv"
-)
+from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+
+SPACES = ",".join(ACTION_SPACE_NAMES)  # Hydra's sweep syntax for all of them
 
 
 def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dict:
