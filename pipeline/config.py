@@ -128,6 +128,8 @@ class PPOConfig:
     max_grad_norm: float = MISSING
     init_log_std: float = MISSING
     anneal_lr: bool = MISSING
+    clip_grad_per_network: bool = False  # max_grad_norm bounds the actor's and the critic's gradients each, not jointly
+    normalize_reward: bool = False  # PPO sees rewards over the running std of the discounted return
 
     def check(self) -> None:
         for name in ("n_envs", "steps_per_env", "epochs", "minibatches"):

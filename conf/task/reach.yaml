@@ -32,3 +32,5 @@ ppo:
   max_grad_norm: 1.0
   init_log_std: -0.5
   anneal_lr: true
+  clip_grad_per_network: false  # max_grad_norm bounds actor and critic together
+  normalize_reward: false       # PPO sees the task's rewards as they are

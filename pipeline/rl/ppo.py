@@ -76,7 +76,11 @@ def legacy_action_space(space: dict) -> dict:
 #: Config keys added after checkpoints were first fingerprinted, with the value that reproduces the
 #: behaviour from before them: at that value a key is left out of the hash, so those checkpoints
 #: keep their fingerprint.
-ADDED_LATER = {("task", "rewards", "push_approach_offset"): 0.0}
+ADDED_LATER = {
+    ("task", "rewards", "push_approach_offset"): 0.0,
+    ("task", "ppo", "clip_grad_per_network"): False,
+    ("task", "ppo", "normalize_reward"): False,
+}
 
 
 def drop_added_later(setup: dict) -> None:
@@ -138,6 +142,50 @@ def build_agent(cfg: Config, env):
     )
     advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=critic, average_gae=False)
     return actor, critic, norm, loss, advantage
+
+
+def gradient_groups(ppo, actor, critic, loss_module) -> list[list[torch.nn.Parameter]]:
+    """The parameter groups that task.ppo.max_grad_norm bounds one by one: the actor and the critic
+    apart (clip_grad_per_network), or all together. Together, a critic loss of ~100 (push's returns
+    are in the hundreds) has most of the norm, and clipping it shrinks the actor's step with it."""
+    if ppo.clip_grad_per_network:
+        return [list(actor.parameters()), list(critic.parameters())]
+    return [list(loss_module.parameters())]
+
+
+class ReturnNormalizer:
+    """Divides rewards by the running std of each world's discounted return (task.ppo.normalize_reward),
+    as CleanRL's and Stable-Baselines3's PPO do, so the critic's targets stay near 1 whatever the
+    task's reward scale. The optimum is unchanged: every reward of a batch is divided by one number."""
+
+    def __init__(self, n: int, gamma: float):
+        self.gamma = gamma
+        self.returns = torch.zeros(n, dtype=torch.float64)
+        self.mean, self.var, self.count = (
+            torch.zeros((), dtype=torch.float64),
+            torch.ones((), dtype=torch.float64),
+            1e-4,
+        )
+
+    def __call__(self, reward: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+        """reward, done: (N, T); returns the scaled rewards. Updates the statistics with this batch first."""
+        discounted = torch.empty(reward.shape, dtype=torch.float64)
+        for t in range(reward.shape[1]):
+            self.returns = self.returns * self.gamma + reward[:, t].double()
+            discounted[:, t] = self.returns
+            self.returns = torch.where(done[:, t], torch.zeros_like(self.returns), self.returns)
+        n, mean, var = discounted.numel(), discounted.mean(), discounted.var(unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        m2 = self.var * self.count + var * n + delta**2 * self.count * n / total
+        self.mean, self.var, self.count = self.mean + delta * n / total, m2 / total, total
+        return (reward / torch.sqrt(self.var + 1e-8)).to(reward.dtype)
+
+    def state_dict(self) -> dict:
+        return {"returns": self.returns, "mean": self.mean, "var": self.var, "count": self.count}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.returns, self.mean, self.var, self.count = state["returns"], state["mean"], state["var"], state["count"]
 
 
 @dataclass

@@ -24,10 +24,12 @@ from pipeline.evaluation import deterministic_policy, final_success, reach_grid
 from pipeline.rl.ppo import (
     EpisodeStats,
     Progress,
+    ReturnNormalizer,
     TrainLog,
     autocast,
     build_agent,
     fingerprint,
+    gradient_groups,
     resolve_precision,
     reward_term_means,
 )
@@ -67,6 +69,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     actor_head = actor.module[0].module
     evaluate_grid = grid_evaluator(cfg)
     stats = EpisodeStats.zeros(ppo.n_envs)
+    normalize_reward = ReturnNormalizer(ppo.n_envs, ppo.gamma) if ppo.normalize_reward else None
+    clip_groups = gradient_groups(ppo, actor, critic, loss_module)
 
     start_iteration, frames, seconds = 0, 0, 0.0
     path = run_dir / CHECKPOINT
@@ -82,6 +86,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         vec_env.load_state_dict(state["env"])
         rng_state = state["torch_rng"]
         stats.returns = state["returns"]
+        if normalize_reward is not None:
+            normalize_reward.load_state_dict(state["reward_normalizer"])
         start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
     reward_names = vec_env.task.reward_names
     train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration, reward_names=reward_names)
@@ -107,6 +113,11 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         if ppo.anneal_lr:
             for group in optimizer.param_groups:
                 group["lr"] = ppo.lr * (1.0 - (iteration - 1) / iterations)
+        returns, successes, episodes = stats.update(batch)  # the task's own rewards, before any scaling
+        terms = reward_term_means(batch, reward_names)
+        if normalize_reward is not None:
+            reward = batch["next", "reward"]
+            reward[..., 0] = normalize_reward(reward[..., 0], batch["next", "done"][..., 0])
         with torch.no_grad(), autocast(precision):
             advantage(batch)
         flat = batch.reshape(-1)
@@ -121,12 +132,12 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
                 )
                 optimizer.zero_grad()
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(loss_module.parameters(), ppo.max_grad_norm)
+                for group in clip_groups:
+                    torch.nn.utils.clip_grad_norm_(group, ppo.max_grad_norm)
                 optimizer.step()
         norm.update(batch["observation"])
         collector.update_policy_weights_()
 
-        returns, successes, episodes = stats.update(batch)
         frames += frames_per_batch
         now = time.time()
         elapsed, tick = now - tick, now
@@ -149,7 +160,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "seconds": seconds,
             "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
             "precision": precision,
-        } | reward_term_means(batch, reward_names)
+        } | terms
         train_log.append(row)
         logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [
             f"reward_{n}" for n in reward_names
@@ -166,6 +177,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
                     "env": vec_env.state_dict(),
                     "torch_rng": torch.get_rng_state(),
                     "returns": stats.returns,
+                    **({"reward_normalizer": normalize_reward.state_dict()} if normalize_reward is not None else {}),
                     "iteration": iteration,
                     "frames": frames,
                     "seconds": seconds,
