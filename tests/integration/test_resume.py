@@ -42,12 +42,18 @@ def _rows(csv) -> int:
         return 0
 
 
-def test_killed_training_resumes_exactly(tmp_path):
+@pytest.mark.parametrize(
+    "options",
+    [[], ["task.ppo.normalize_reward=true", "task.ppo.clip_grad_per_network=true"]],
+    ids=["defaults", "normalized-rewards"],
+)
+def test_killed_training_resumes_exactly(tmp_path, options):
+    args = ARGS + options
     killed_root, whole_root = tmp_path / "killed", tmp_path / "whole"
     killed_dir, whole_dir = killed_root.joinpath(*RUN), whole_root.joinpath(*RUN)
     # The uninterrupted reference runs alongside the run that gets killed.
-    whole = popen([f"paths.root={whole_root}", *ARGS], cwd=tmp_path, log=tmp_path / "whole.log")
-    killed = popen([f"paths.root={killed_root}", *ARGS], cwd=tmp_path, log=tmp_path / "killed.log")
+    whole = popen([f"paths.root={whole_root}", *args], cwd=tmp_path, log=tmp_path / "whole.log")
+    killed = popen([f"paths.root={killed_root}", *args], cwd=tmp_path, log=tmp_path / "killed.log")
     try:
         deadline = time.time() + STARTUP_TIMEOUT
         while not ((killed_dir / "checkpoint.pt").exists() and _rows(killed_dir / "train.csv") >= 3):
@@ -65,7 +71,7 @@ def test_killed_training_resumes_exactly(tmp_path):
     assert 1 <= stopped_at < ITERATIONS
     before = pd.read_csv(killed_dir / "train.csv")
 
-    resumed = cli([f"paths.root={killed_root}", *ARGS], cwd=tmp_path)
+    resumed = cli([f"paths.root={killed_root}", *args], cwd=tmp_path)
     assert resumed.returncode == 0, output(resumed)
     assert whole.wait(STARTUP_TIMEOUT) == 0, (tmp_path / "whole.log").read_text()[-4000:]
 

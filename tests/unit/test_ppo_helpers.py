@@ -1,0 +1,46 @@
+"""The training loop's pure helpers in pipeline/rl/ppo.py, on hand-made tensors (no simulator)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from pipeline.rl.ppo import ReturnNormalizer, gradient_groups
+
+
+def test_return_normalizer_divides_by_the_std_of_the_discounted_return():
+    norm = ReturnNormalizer(2, gamma=0.5)
+    reward = torch.tensor([[1.0, 1.0, 1.0], [2.0, 0.0, 2.0]])
+    done = torch.tensor([[False, True, False], [False, False, False]])
+    # world 0: returns 1, 1.5 (done: back to 0), 1; world 1: 2, 1, 2.5
+    scaled = norm(reward, done)
+    # mean 1.5, population variance (0.25 + 0 + 0.25 + 0.25 + 0.25 + 1) / 6 = 1/3; the prior (count 1e-4) is negligible
+    std = (1 / 3) ** 0.5
+    torch.testing.assert_close(scaled, reward / std, rtol=1e-4, atol=0)
+    torch.testing.assert_close(norm.mean.item(), 1.5, rtol=1e-4, atol=0)
+    torch.testing.assert_close(norm.returns, torch.tensor([1.0, 2.5], dtype=torch.float64))  # carried to the next batch
+
+
+def test_return_normalizer_state_round_trips():
+    a = ReturnNormalizer(3, gamma=0.9)
+    a(torch.rand(3, 4), torch.zeros(3, 4, dtype=torch.bool))
+    b = ReturnNormalizer(3, gamma=0.9)
+    b.load_state_dict(a.state_dict())
+    reward, done = torch.rand(3, 4), torch.rand(3, 4) > 0.7
+    torch.testing.assert_close(a(reward, done), b(reward, done))
+
+
+@pytest.mark.parametrize("per_network", [False, True])
+def test_gradient_groups(per_network):
+    class PPO:
+        clip_grad_per_network = per_network
+
+    actor, critic = nn.Linear(2, 2), nn.Linear(2, 1)
+    loss_module = nn.ModuleList([actor, critic])
+    groups = gradient_groups(PPO(), actor, critic, loss_module)
+    if per_network:
+        assert [len(g) for g in groups] == [2, 2]  # weight and bias of each, clipped apart
+        assert groups[0][0] is actor.weight and groups[1][0] is critic.weight
+    else:
+        assert [len(g) for g in groups] == [4]
