@@ -43,4 +43,4 @@ ppo:
   init_log_std: -0.5
   anneal_lr: true
   clip_grad_per_network: false  # max_grad_norm bounds actor and critic together
-  normalize_reward: false       # PPO sees the task's rewards as they are
+  normalize_reward: true        # rewards over the running std of the return: the critic's loss no longer sets the step (docs/learning.md)
