@@ -1,13 +1,14 @@
 """Does every action space learn? Train (task, space, seed) at the config's budget, evaluate in
 simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
 
-    {"task", "action_space", "seed", "sr_sim", "frames_to_80", "seconds_to_80", "frames_to_95",
-     "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads", "overrides",
-     "setup", "commit"}
+    {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "frames_to_80", "seconds_to_80",
+     "frames_to_95", "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads",
+     "overrides", "setup", "commit"}
 
 sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
-paper's reset rule). The frames/seconds to 80% and 95% are read from train.csv: for reach the
-periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
+paper's reset rule), final_distance_cm the median over those episodes of the distance to the goal at
+their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
+from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
 `setup` hashes the composed config the learning depends on (not the seed, threads or paths), so
 seeds measured at different commits of the same setup are rendered together.
@@ -104,6 +105,7 @@ def measure(
         + overrides
     )
     run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
+    evaluation = pd.read_parquet(run_dir / "eval_sim.parquet")
     log = pd.read_csv(run_dir / "train.csv")
     curve = "sr_grid" if task == "reach" else "success"
     graded = log.dropna(subset=[curve])
@@ -112,7 +114,8 @@ def measure(
         "task": task,
         "action_space": space,
         "seed": seed,
-        "sr_sim": round(metrics.success_rate(pd.read_parquet(run_dir / "eval_sim.parquet")), 4),
+        "sr_sim": round(metrics.success_rate(evaluation), 4),
+        "final_distance_cm": round(float(metrics.final_distances(evaluation).median() * 100), 1),
         "frames_to_80": to_80[0],
         "seconds_to_80": to_80[1],
         "frames_to_95": to_95[0],

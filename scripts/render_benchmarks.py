@@ -101,15 +101,25 @@ def current_setup(task: str, space: str) -> str:
     return setup_id(compose_config([f"task={task}", f"action_space={space}"]))
 
 
+def at_defaults(df: pd.DataFrame) -> pd.Series:
+    """Rows whose run used a pair's defaults: no overrides, or overrides that the defaults have since
+    adopted (their setup id is the pair's current one)."""
+    current = [
+        isinstance(setup, str) and setup == current_setup(task, space)
+        for task, space, setup in zip(df["task"], df["action_space"], df.get("setup", [None] * len(df)))
+    ]
+    return df["overrides"].map(lambda o: not o) | pd.Series(current, index=df.index)
+
+
 def learning_table(df: pd.DataFrame) -> str:
     """Per (task, space): the default-config runs of the newest setup that measured that pair (the
     config hash `setup`; rows from before it existed: the newest commit), with the paper's simulated
-    success beside; rows made with overrides are listed after, as experiments."""
+    success beside; rows made with other overrides are listed after, as experiments."""
     from pipeline.control.action_spaces import ACTION_SPACE_NAMES
     from pipeline.report.tables import load_paper_table
 
     paper = load_paper_table().set_index(["task", "action_space"])
-    df = df.assign(defaults=df["overrides"].map(lambda o: not o))
+    df = df.assign(defaults=at_defaults(df))
     rows = []
     for (task, space), runs in df[df["defaults"]].groupby(["task", "action_space"], sort=False):
         key = "setup" if "setup" in runs and pd.notna(runs["setup"].iloc[-1]) else "commit"
@@ -147,7 +157,7 @@ def learning_table(df: pd.DataFrame) -> str:
         ]
         parts += [
             "",
-            "Experiments (runs with overrides, in the order they were made):",
+            "Experiments (runs with overrides the defaults do not have, in the order they were made):",
             "",
             shown.to_markdown(index=False),
         ]
@@ -162,7 +172,7 @@ def readme_learning_table(df: pd.DataFrame) -> str:
     from pipeline.report.tables import load_paper_table
 
     paper = load_paper_table().set_index(["task", "action_space"])
-    current = df[df["overrides"].map(lambda o: not o)]
+    current = df[at_defaults(df)]
     lines = [
         "| space | reach SR sim [%] | seeds | paper | push SR sim [%] | seeds | paper |",
         "|---|---|---|---|---|---|---|",

@@ -32,7 +32,8 @@ ppo:
   n_envs: 128
   steps_per_env: 32         # reach's recipe (32 x 5 epochs, lr 3e-4): the hand reached the box in 0.75M frames, with
   epochs: 5                 # 64 x 4 epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
-  minibatches: 4
+  minibatches: 2            # of 2048: the same eval_sim success as 4 of 1024 (22%), 18% faster (a bf16 update costs
+                            # 33 us a sample at 2048, 48 at 1024: python bench/ppo_update.py --tasks push --minibatch 1024 2048)
   lr: 3.0e-4
   gamma: 0.99
   gae_lambda: 0.95

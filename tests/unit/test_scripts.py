@@ -24,6 +24,23 @@ def test_the_readme_learning_table_is_the_rendered_one():
     )
 
 
+def test_a_run_whose_overrides_the_defaults_adopted_counts_as_a_default_run():
+    import pandas as pd
+
+    render = _renderer()
+    current = render.current_setup("reach", "jv")
+    rows = pd.DataFrame(
+        {
+            "task": ["reach"] * 3,
+            "action_space": ["jv"] * 3,
+            "overrides": [[], ["task.ppo.lr=1e-3"], ["x=1"]],
+            "setup": ["0123456789ab", "0123456789ab", current],
+        }
+    )
+    # no overrides: a default run of its day; other overrides: an experiment; adopted since: a default run
+    assert list(render.at_defaults(rows)) == [True, False, True]
+
+
 def test_replace_between_keeps_what_is_outside_the_markers():
     render = _renderer()
     text = "a\n<!-- t:begin -->\nold\n<!-- t:end -->\nb"
