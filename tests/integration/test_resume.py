@@ -105,6 +105,13 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
     assert ppo.fingerprint(cfg) != before
 
 
+#: Task defaults changed since d327619, set back to its values: the goldens are that commit's configs.
+D327619_VALUES = {
+    "reach": ["task.ppo.normalize_reward=false"],
+    "push": ["task.ppo.normalize_reward=false", "task.ppo.minibatches=4"],
+}
+
+
 @pytest.mark.parametrize(
     "space,task,expected",
     [
@@ -122,4 +129,5 @@ def test_checkpoints_from_before_the_registry_keep_their_fingerprint(space, task
     from pipeline.compose import load_config
     from pipeline.rl import ppo
 
-    assert ppo.fingerprint(load_config([f"action_space={space}", f"task={task}", "train.precision=fp32"])) == expected
+    cfg = load_config([f"action_space={space}", f"task={task}", "train.precision=fp32", *D327619_VALUES[task]])
+    assert ppo.fingerprint(cfg) == expected
