@@ -15,6 +15,15 @@ from pipeline.control.action_spaces import JointCommand
 class JointTargets:
     def __init__(self, n_worlds: int, n_joints: int = 7):
         self.q_d = np.zeros((n_worlds, n_joints))
+        self._ramps: dict[tuple[int, float], np.ndarray] = {}  # (1, n_ticks, 1): dt, 2 dt, ..., n_ticks dt
+
+    def _ramp(self, n_ticks: int, dt: float) -> np.ndarray:
+        """The times of a step's ticks, computed once per (n_ticks, dt) (a single world's step counts them)."""
+        ramp = self._ramps.get((n_ticks, dt))
+        if ramp is None:
+            ramp = self._ramps[n_ticks, dt] = dt * np.arange(1, n_ticks + 1)[None, :, None]
+            ramp.flags.writeable = False
+        return ramp
 
     def reset(self, q: np.ndarray, mask: np.ndarray) -> None:
         self.q_d[mask] = q[mask]
@@ -24,18 +33,18 @@ class JointTargets:
         n, dof = self.q_d.shape
         zeros = np.zeros((n, n_ticks, dof))
         if command.mode == "position":
-            q_d = np.repeat(command.value[:, None, :], n_ticks, axis=1)
+            q_d = command.value[:, None, :].repeat(n_ticks, axis=1)
             dq_d = zeros.copy()
             dq_d[:, 0] = (command.value - self.q_d) / dt
             tau_ff = zeros
         elif command.mode == "velocity":
-            dq_d = np.repeat(command.value[:, None, :], n_ticks, axis=1)
-            q_d = self.q_d[:, None, :] + dt * np.arange(1, n_ticks + 1)[None, :, None] * command.value[:, None, :]
+            dq_d = command.value[:, None, :].repeat(n_ticks, axis=1)
+            q_d = self.q_d[:, None, :] + self._ramp(n_ticks, dt) * command.value[:, None, :]
             tau_ff = zeros
         elif command.mode == "torque":
-            q_d = np.repeat(self.q_d[:, None, :], n_ticks, axis=1)
+            q_d = self.q_d[:, None, :].repeat(n_ticks, axis=1)
             dq_d = zeros
-            tau_ff = np.repeat(command.value[:, None, :], n_ticks, axis=1)
+            tau_ff = command.value[:, None, :].repeat(n_ticks, axis=1)
         else:
             raise ValueError(f"unknown command mode {command.mode!r}; valid: position, velocity, torque")
         self.q_d = q_d[:, -1].copy()

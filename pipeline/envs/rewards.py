@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # np.einsum's C call, which np.einsum makes (optimize=False) after a microsecond of Python
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - another numpy layout: the public function, same results
+    _einsum = np.einsum
+
 
 def _squared_norm(x: np.ndarray) -> np.ndarray:
     """|x|^2 over the last axis; einsum takes a third of the time of a sum over a short axis."""
-    return np.einsum("...i,...i->...", x, x)
+    return _einsum("...i,...i->...", x, x)
 
 
 def distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -54,7 +59,7 @@ def neutral_penalty(q: np.ndarray, q_default: np.ndarray, scale: float) -> np.nd
 
 def limit_penalty(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, scale: float) -> np.ndarray:
     """r_limit = lambda_l sum over joints and both limits of exp(-30 (q - q_lim)^2)."""
-    return scale * np.sum(np.exp(-30.0 * (q - q_min) ** 2) + np.exp(-30.0 * (q - q_max) ** 2), axis=-1)
+    return scale * (np.exp(-30.0 * (q - q_min) ** 2) + np.exp(-30.0 * (q - q_max) ** 2)).sum(axis=-1)
 
 
 def smoothness_penalty(a: np.ndarray, a_previous: np.ndarray, scale: float) -> np.ndarray:

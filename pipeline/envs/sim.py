@@ -111,11 +111,11 @@ class SimBackend:
         records = self._rollout(n_ticks, control)
         q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
         sensors = records["sensordata"]
-        unstable = (
-            ~np.all(np.isfinite(self.qpos), axis=1)
-            | ~np.all(np.isfinite(self.qvel), axis=1)
-            | np.any(np.abs(self.qvel[:, :N_JOINTS]) > self.max_joint_speed, axis=1)
-        )
+        # Not finite, or a joint faster than max_joint_speed (NaN fails "<=" as it fails isfinite). Array
+        # methods, not np.all: their Python layer costs more than the test for a single world.
+        stable = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        stable &= (np.abs(self.qvel[:, :N_JOINTS]) <= self.max_joint_speed).all(axis=1)
+        unstable = ~stable
         self.applied_tau = sensors[:, -1, :N_JOINTS].copy()
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
         return Ticks(q.copy(), dq.copy(), sensors[:, :, :N_JOINTS].copy(), q_d, self.dt), unstable
