@@ -6,7 +6,7 @@ same task runs on the training simulation, the twin and recorded logs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,6 +23,9 @@ class WorldState:
     goal: np.ndarray  # (N, 3)
     obj: np.ndarray | None = None  # (N, 3) object position (push)
     obj_quat: np.ndarray | None = None  # (N, 4) object orientation, w x y z (push)
+    # What tasks derived from this state, by task (Task.task_distance, which a step's reward, success and
+    # info all read). A WorldState stands for one moment: a world that moved on needs a new one.
+    derived: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 @dataclass
@@ -54,7 +57,13 @@ class Task:
         raise NotImplementedError
 
     def task_distance(self, s: WorldState) -> np.ndarray:
-        """The distance that success and ACC are judged on, in metres."""
+        """The distance that success and ACC are judged on, in metres (the task's `_distance`, once per state)."""
+        d = s.derived.get(self)
+        if d is None:
+            d = s.derived[self] = self._distance(s)
+        return d
+
+    def _distance(self, s: WorldState) -> np.ndarray:
         raise NotImplementedError
 
     def reward_terms(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> dict[str, np.ndarray]:
@@ -89,7 +98,7 @@ class Reach(Task):
     def observe(self, s):
         return np.concatenate([s.q, s.dq, s.ee, s.goal, s.goal - s.ee], axis=-1)
 
-    def task_distance(self, s):
+    def _distance(self, s):
         return rewards.distance(s.ee, s.goal)
 
     reward_names = ("distance", "exact", "velocity", "smoothness", "neutral", "limit")
@@ -148,7 +157,7 @@ class Push(Task):
     def observe(self, s):
         return np.concatenate([s.q, s.dq, s.ee, s.obj, s.obj_quat, s.goal, s.obj - s.ee, s.goal - s.obj], axis=-1)
 
-    def task_distance(self, s):
+    def _distance(self, s):
         return rewards.distance(s.obj, s.goal)
 
     reward_names = ("distance", "exact", "push", "velocity", "smoothness", "neutral", "limit", "collision")

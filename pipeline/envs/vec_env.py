@@ -34,6 +34,7 @@ class StepResult:
     record: dict = field(default_factory=dict)  # per-step trajectory fields (see `PandaVecEnv.step`)
     reward_terms: dict = field(default_factory=dict)  # (N,) per term of task.reward_names; they sum to reward
     object_lost: np.ndarray | None = None  # (N,) the box left the table in this step: a terminal state
+    distance: np.ndarray | None = None  # (N,) task.task_distance at the step's end (before any reset)
 
 
 class ObjectRandomization:
@@ -155,6 +156,7 @@ class PandaVecEnv:
         reward_terms = self.task.reward_terms(world, action, self.previous_action)
         reward = sum(reward_terms.values())
         success = self.task.success(world)
+        distance = self.task.task_distance(world)  # success's (computed once), before a reset moves a goal
         obs = self.task.observe(world)
         record = {}
         if self.track_constraints:
@@ -186,12 +188,15 @@ class PandaVecEnv:
         unstable |= ~(np.abs(obs) < OBSERVATION_BOUND).all(axis=1) | ~np.isfinite(reward)  # NaN fails too
         # A box off the table ends its episode in a terminal state (no success, no bootstrap), flagged in
         # the step it leaves; its world stays as it is until the caller resets it, as at a time limit.
-        off = np.zeros(self.n_worlds, bool) if self.table is None else self.table.object_lost(world.obj) & ~unstable
-        lost, self._object_off = off & ~self._object_off, self._object_off | off
-        if lost.any():
-            self.object_lost_total += int(lost.sum())
-            success[lost] = False
-            done |= lost
+        if self.table is None:  # no box to lose
+            lost = np.zeros(self.n_worlds, bool)
+        else:
+            off = self.table.object_lost(world.obj) & ~unstable
+            lost, self._object_off = off & ~self._object_off, self._object_off | off
+            if lost.any():
+                self.object_lost_total += int(lost.sum())
+                success[lost] = False
+                done |= lost
         if unstable.any():
             self.unstable_total += int(unstable.sum())
             obs[unstable], reward[unstable], success[unstable] = self.obs[unstable], 0.0, False
@@ -205,7 +210,7 @@ class PandaVecEnv:
         record["object_lost"] = lost
         self.fb = next_fb
         self.obs = obs
-        return StepResult(obs, reward, done, success, unstable, record, reward_terms, object_lost=lost)
+        return StepResult(obs, reward, done, success, unstable, record, reward_terms, lost, distance)
 
     # Checkpointing -------------------------------------------------------------------------------
     def state_dict(self) -> dict:

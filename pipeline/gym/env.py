@@ -72,7 +72,7 @@ def _step_info(vec: PandaVecEnv, result) -> dict[str, np.ndarray]:
     info = {"success": result.success, "unstable": result.unstable, "object_lost": result.object_lost}
     if "viol" in record:
         world = WorldState(record["q"], record["dq"], record["ee"], record["goal"], record["obj"])
-        info |= _distances(vec, world)
+        info |= _distances(vec, world, result.distance)
         flags = record["viol"]
         info["violation"] = np.logical_or.reduce([flags[name] for name in CONSTRAINTS])
         info |= {key: flags[name] for key, name in zip(VIOLATION_KEYS, CONSTRAINTS)}
@@ -82,10 +82,10 @@ def _step_info(vec: PandaVecEnv, result) -> dict[str, np.ndarray]:
     return info
 
 
-def _distances(vec: PandaVecEnv, world: WorldState) -> dict[str, np.ndarray]:
-    """The distance success is judged on (reach: end effector to goal; push: box to goal) and, on push,
-    the end effector's distance to the box."""
-    out = {"distance": vec.task.task_distance(world)}
+def _distances(vec: PandaVecEnv, world: WorldState, distance: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The distance success is judged on (reach: end effector to goal; push: box to goal; `distance` where
+    the step computed it) and, on push, the end effector's distance to the box."""
+    out = {"distance": vec.task.task_distance(world) if distance is None else distance}
     if vec.task.has_object:
         out["ee_object_distance"] = np.linalg.norm(world.ee - world.obj, axis=-1)
     return out
@@ -157,15 +157,17 @@ class PandaEnv(gym.Env):
         info = {"success": bool(result.success[0]), "unstable": bool(result.unstable[0]), "object_lost": terminated}
         record = result.record
         if "viol" in record:
-            world = WorldState(record["q"], record["dq"], record["ee"], record["goal"], record["obj"])
             flags = [bool(record["viol"][name][0]) for name in CONSTRAINTS]
             info["violation"] = any(flags)
             info.update(zip(VIOLATION_KEYS, flags))
+            info["distance"] = float(result.distance[0])
+            ee, obj = record["ee"], record["obj"]
         else:
             world = vec._world(vec.fb)
-        info["distance"] = float(vec.task.task_distance(world)[0])
+            info["distance"] = float(vec.task.task_distance(world)[0])
+            ee, obj = world.ee, world.obj
         if vec.task.has_object:
-            info["ee_object_distance"] = float(np.linalg.norm(world.ee[0] - world.obj[0]))
+            info["ee_object_distance"] = float(np.linalg.norm(ee[0] - obj[0]))
         for name, value in result.reward_terms.items():
             info["reward_" + name] = float(value[0])
         return (
