@@ -189,17 +189,20 @@ class BaseSpace:
     def scale(self, a: np.ndarray) -> np.ndarray:
         """s(a): [-1, 0] linearly onto [v_min, centre], [0, 1] onto [centre, v_max]."""
         centre, above, below = self._scale_parts()
-        a = np.clip(a, -1.0, 1.0)
-        return centre + a * np.where(a >= 0, above, below)
+        a = np.asarray(a).clip(-1.0, 1.0)
+        # Where the centre halves the limits (above == below), np.where would pick the same slope either way.
+        return centre + a * (above if below is None else np.where(a >= 0, above, below))
 
-    def _scale_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """centre, v_max - centre and centre - v_min, computed once (the limits are fixed at
-        construction; at N = 1 their array operations a step count)."""
+    def _scale_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """centre, v_max - centre and centre - v_min (None where equal to v_max - centre), computed once
+        (the limits are fixed at construction; at N = 1 their array operations a step count)."""
         parts = self.__dict__.get("_scale_parts_cache")
         if parts is None:
             low, high = self.limits()
             centre = self.centre()
-            parts = self._scale_parts_cache = (centre, high - centre, centre - low)
+            above, below = high - centre, centre - low
+            same = np.array_equal(above, below) and np.array_equal(np.signbit(above), np.signbit(below))
+            parts = self._scale_parts_cache = (centre, above, None if same else below)
         return parts
 
     def unscale(self, v: np.ndarray) -> np.ndarray:

@@ -16,6 +16,12 @@ import numpy as np
 from pipeline import metrics
 from pipeline.robot.limits import CONSTRAINTS, JOINT
 
+# A flag as the batched function gives it for one world, (1,) bool; one read-only array per value, shared
+# by every step (building six a step costs more than the checks).
+_FLAGS = (np.array([False]), np.array([True]))
+for _flag in _FLAGS:
+    _flag.flags.writeable = False
+
 
 class ConstraintFlags:
     """metrics.constraint_violations for one world: same arguments, flags and history."""
@@ -45,7 +51,7 @@ class ConstraintFlags:
             raise RuntimeError(f"limits.CONSTRAINTS {CONSTRAINTS} changed: update ConstraintFlags with metrics")
 
     def __call__(self, q, dq, tau, dt, history=None, fresh=None):
-        if np.shape(q)[0] != 1 or np.asarray(q).dtype != np.float64:
+        if type(q) is not np.ndarray or q.shape[0] != 1 or q.dtype != np.float64:
             return metrics.constraint_violations(q, dq, tau, dt, limits=self.limits, history=history, fresh=fresh)
         dt = float(dt)
         j, t = self.n_joints, q.shape[1]
@@ -76,13 +82,12 @@ class ConstraintFlags:
         flags.append(not all(map(lt, map(abs, taus), bound["tau"])))
         dtau = map(sub, tau_ext[j * (first + 1) :], tau_ext[j * first : j * t])
         flags.append(not all(map(le, map(abs, map(truediv, dtau, repeat(dt))), bound["dtau_max"])))
-        row = np.array(flags)  # one new array a step: callers keep the flags; CONSTRAINTS' order
         new_history = {
             "dq": np.array(dq_ext[-2 * j :]).reshape(1, 2, j),
             "tau": np.array(tau_ext[-j:]).reshape(1, 1, j),
             "ticks": np.array([min(ticks + t, 2)], dtype=np.int64),
         }
-        return {name: row[i : i + 1] for i, name in enumerate(CONSTRAINTS)}, new_history
+        return {name: _FLAGS[flag] for name, flag in zip(CONSTRAINTS, flags)}, new_history  # CONSTRAINTS' order
 
     def _repeat_bounds(self, t: int) -> dict:
         """Each bound repeated for t ticks (flat lists as the ticks' values are)."""

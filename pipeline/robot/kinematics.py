@@ -81,7 +81,7 @@ class PandaKinematics:
         self._fk = None  # _single's function, compiled on first use
 
     def __call__(self, q: np.ndarray) -> EndEffectorState:
-        q = np.atleast_2d(q)
+        q = q if type(q) is np.ndarray and q.ndim == 2 else np.atleast_2d(q)
         n = q.shape[0]
         joint_major = np.ascontiguousarray(q.T)  # (7, N): one contiguous row per joint
         cos, sin = np.cos(joint_major), np.sin(joint_major)
@@ -124,15 +124,15 @@ class PandaKinematics:
             namespace: dict = {}
             exec(compile(_single_world_source(self._plans), f"<PandaKinematics {id(self)}>", "exec"), namespace)
             self._fk = namespace["fk"]
-        tcp, rotation, jacobian = self._fk(cos, sin)
-        return EndEffectorState(np.array([tcp]), np.array([rotation]), np.array([jacobian]))
+        values = np.array(self._fk(cos, sin))  # one array for the three: a conversion costs more than its size
+        return EndEffectorState(values[None, :3], values[3:12].reshape(1, 3, 3), values[12:].reshape(1, 6, 7))
 
 
 def _single_world_source(plans: list[list[tuple[int, float]]]) -> str:
-    """Python source of fk(cos, sin) -> (tcp, rotation rows, jacobian rows) for one world: __call__'s loop
-    unrolled over the joints with _combine's terms written out (plans: the nonzero (index, weight) pairs of
-    the joint offsets (7), the joint rotations' columns (21), the tool position and rotation columns (3)).
-    Every product and sum of the batched path appears once, in its order; variables hold floats."""
+    """Python source of fk(cos, sin) -> [tcp (3), rotation (9), jacobian (42)], row-major, for one world:
+    __call__'s loop unrolled over the joints with _combine's terms written out (plans: the nonzero (index,
+    weight) pairs of the joint offsets (7), the joint rotations' columns (21), the tool position and rotation
+    columns (3)). Every product and sum of the batched path appears once, in its order; variables hold floats."""
     lines = ["def fk(cos, sin):"]
     columns = [[repr(float(i == k)) for i in range(3)] for k in range(3)]  # the identity's columns, as numbers
     origin = ["0.0"] * 3
@@ -166,10 +166,9 @@ def _single_world_source(plans: list[list[tuple[int, float]]]) -> str:
         lever = assign([f"l{j}_{i}" for i in range(3)], [f"{t} - {p}" for t, p in zip(tcp, o)])
         for i, (p, q, r, s) in enumerate([(1, 2, 2, 1), (2, 0, 0, 2), (0, 1, 1, 0)]):
             linear[i].append(f"{a[p]} * {lever[q]} - {a[r]} * {lever[s]}")
-    rows = [f"[{', '.join(row)}]" for row in linear] + [f"[{', '.join(a[i] for a in axes)}]" for i in range(3)]
-    lines.append(
-        f"    return [t0, t1, t2], [{', '.join(f'[{rotation[0][i]}, {rotation[1][i]}, {rotation[2][i]}]' for i in range(3))}], [{', '.join(rows)}]"
-    )
+    flat = [*tcp, *(rotation[k][i] for i in range(3) for k in range(3))]
+    flat += [entry for row in linear for entry in row] + [a[i] for i in range(3) for a in axes]
+    lines.append(f"    return [{', '.join(flat)}]")
     return "\n".join(lines) + "\n"
 
 
