@@ -14,6 +14,7 @@ from torchrl.envs.utils import check_env_specs
 from pipeline.compose import load_config
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.envs.factory import make_sim_env
+from pipeline.envs.tasks import WorldState
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.robot.limits import N_JOINTS
 
@@ -132,6 +133,25 @@ def test_a_partial_reset_measures_the_reset_worlds_and_keeps_the_others(space):
         np.testing.assert_array_equal(target[~mask], kept_target[~mask])
         np.testing.assert_allclose(target[mask], env.action_space.feedback(measured)[mask], rtol=0, atol=1e-12)
         assert not np.shares_memory(kept_feedback.q, env.fb.q)  # records of the last step keep their values
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_a_step_hands_out_the_distance_its_success_is_judged_on(task):
+    """StepResult.distance: the task distance of the step's end state (the recorded one), which success
+    compares with the threshold in every world that neither blew up nor lost its box."""
+    env = _env(task, "jv", "task.success_epsilon=0.3", track_constraints=True)
+    try:
+        env.reset()
+        rng = np.random.default_rng(0)
+        for _ in range(5):
+            result = env.step(rng.uniform(-1, 1, (N, N_JOINTS)))
+            r = result.record
+            expected = env.task.task_distance(WorldState(r["q"], r["dq"], r["ee"], r["goal"], r["obj"]))
+            np.testing.assert_array_equal(result.distance, expected)
+            kept = ~(result.unstable | result.object_lost)
+            np.testing.assert_array_equal(result.success[kept], (expected < 0.3)[kept])
     finally:
         env.close()
 

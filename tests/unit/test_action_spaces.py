@@ -184,6 +184,21 @@ def test_scale_maps_the_unit_box_onto_the_limits(name):
 
 
 @pytest.mark.parametrize("name", BASES)
+def test_scale_is_the_piecewise_map_bit_for_bit(name):
+    """s(a) = centre + a * (v_max - centre where a >= 0, else centre - v_min), exactly (where both slopes
+    are equal, scale skips the choice)."""
+    sp = space(name)
+    low, high = sp.limits()
+    centre = sp.base.centre()
+    a = np.random.default_rng(5).uniform(-1.5, 1.5, (200, sp.dim))
+    a[:3] = [np.zeros(sp.dim), -np.zeros(sp.dim), np.full(sp.dim, np.nan)]
+    clipped = np.clip(a, -1.0, 1.0)
+    expected = centre + clipped * np.where(clipped >= 0, high - centre, centre - low)
+    np.testing.assert_array_equal(sp.base.scale(a), expected)
+    np.testing.assert_array_equal(np.signbit(sp.base.scale(a)), np.signbit(expected))
+
+
+@pytest.mark.parametrize("name", BASES)
 def test_spaces_without_integrator_target_s_of_a(name):
     sp = space(name)
     low, high = expected_limits(name)

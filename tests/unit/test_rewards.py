@@ -150,6 +150,21 @@ def _push() -> Push:
     )
 
 
+def test_the_task_distance_is_computed_once_per_state_and_task():
+    """Task.task_distance keeps its result on the WorldState (a step's reward, success and info read it):
+    the same state gives the same array, another task (push: the box's distance) and another state their own."""
+    reach, push = _reach(), _push()
+    ee, goal, obj = np.array([[0.5, 0.0, 0.4]]), np.array([[0.5, 0.0, 0.5]]), np.array([[0.5, 0.2, 0.5]])
+    s = WorldState(np.zeros((1, 7)), np.zeros((1, 7)), ee=ee, goal=goal, obj=obj)
+    d = reach.task_distance(s)
+    np.testing.assert_allclose(d, [0.1])
+    assert reach.task_distance(s) is d and reach.success(s) == [False]
+    np.testing.assert_allclose(push.task_distance(s), [0.2])
+    moved = WorldState(np.zeros((1, 7)), np.zeros((1, 7)), ee=goal + [[0.0, 0.0, 0.01]], goal=goal, obj=obj)
+    np.testing.assert_allclose(reach.task_distance(moved), [0.01])
+    assert reach.success(moved) == [True] and reach.task_distance(s) is d
+
+
 def test_push_reward_is_the_sum_of_its_terms():
     q = Q_DEFAULT[None]
     s = WorldState(
