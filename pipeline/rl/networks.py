@@ -8,6 +8,15 @@ from torch import nn
 from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, ValueOperator
 
 
+def merge_moments(mean, var, count, batch: torch.Tensor):
+    """Running (mean, var, count) merged with a batch's, over its first axis (Chan et al.'s parallel update)."""
+    n, batch_mean, batch_var = batch.shape[0], batch.mean(0), batch.var(0, unbiased=False)
+    total = count + n
+    delta = batch_mean - mean
+    m2 = var * count + batch_var * n + delta**2 * count * n / total
+    return mean + delta * n / total, m2 / total, total
+
+
 class ObservationNorm(nn.Module):
     """Running mean/std of the observations (Chan et al.'s parallel update), stored as buffers so the
     checkpoint carries it. Updated by the training loop, frozen everywhere else."""
@@ -22,14 +31,10 @@ class ObservationNorm(nn.Module):
     @torch.no_grad()
     def update(self, batch: torch.Tensor) -> None:
         batch = batch.reshape(-1, batch.shape[-1]).double()
-        n, mean, var = batch.shape[0], batch.mean(0), batch.var(0, unbiased=False)
-        total = self.count + n
-        delta = mean - self.mean.double()
-        new_mean = self.mean.double() + delta * n / total
-        m2 = self.var.double() * self.count + var * n + delta**2 * self.count * n / total
-        self.mean.copy_(new_mean.float())
-        self.var.copy_((m2 / total).float())
-        self.count.copy_(total)
+        mean, var, count = merge_moments(self.mean.double(), self.var.double(), self.count, batch)
+        self.mean.copy_(mean.float())
+        self.var.copy_(var.float())
+        self.count.copy_(count)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return ((obs - self.mean) / torch.sqrt(self.var + 1e-8)).clamp(-self.clip, self.clip)

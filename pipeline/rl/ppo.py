@@ -16,7 +16,7 @@ from torchrl.objectives.value import GAE
 from pipeline.config import Config
 from pipeline.control.action_spaces import SPACES
 from pipeline.envs.sim import STATE_LAYOUT
-from pipeline.rl.networks import make_agent
+from pipeline.rl.networks import make_agent, merge_moments
 
 log = logging.getLogger("pipeline.train")
 
@@ -174,11 +174,7 @@ class ReturnNormalizer:
             self.returns = self.returns * self.gamma + reward[:, t].double()
             discounted[:, t] = self.returns
             self.returns = torch.where(done[:, t], torch.zeros_like(self.returns), self.returns)
-        n, mean, var = discounted.numel(), discounted.mean(), discounted.var(unbiased=False)
-        total = self.count + n
-        delta = mean - self.mean
-        m2 = self.var * self.count + var * n + delta**2 * self.count * n / total
-        self.mean, self.var, self.count = self.mean + delta * n / total, m2 / total, total
+        self.mean, self.var, self.count = merge_moments(self.mean, self.var, self.count, discounted.reshape(-1))
         return (reward / torch.sqrt(self.var + 1e-8)).to(reward.dtype)
 
     def state_dict(self) -> dict:
