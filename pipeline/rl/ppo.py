@@ -34,6 +34,8 @@ TRAIN_COLUMNS = [
     "loss_critic",
     "seconds",
     "frames_per_s",
+    "collect_s",
+    "update_s",
     "precision",
 ]
 

@@ -110,6 +110,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     sr_grid = float("nan")
     tick = time.time()
     for iteration, batch in enumerate(collector, start=start_iteration + 1):
+        collected = time.time()
         if ppo.anneal_lr:
             for group in optimizer.param_groups:
                 group["lr"] = ppo.lr * (1.0 - (iteration - 1) / iterations)
@@ -140,7 +141,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
 
         frames += frames_per_batch
         now = time.time()
-        elapsed, tick = now - tick, now
+        elapsed, collect_s, update_s, tick = now - tick, collected - tick, now - collected, now
         seconds += elapsed
         graded = evaluate_grid is not None and (iteration % eval_every == 0 or iteration == iterations)
         if graded:
@@ -159,6 +160,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "loss_critic": float(losses["loss_critic"].detach()),
             "seconds": seconds,
             "frames_per_s": frames_per_batch / max(elapsed, 1e-9),
+            "collect_s": collect_s,  # stepping the worlds with the policy (the collector)
+            "update_s": update_s,  # GAE, the PPO epochs and the normaliser updates
             "precision": precision,
         } | terms
         train_log.append(row)
