@@ -1,16 +1,23 @@
 """How long one PPO minibatch update takes (forward + backward + clip + Adam) for each task's networks,
 in fp32 and in bf16 autocast, on the training script's own loss. One JSON line per (task, network,
-precision, minibatch size):
+precision, minibatch size, optimizer, compile):
 
-    {"task", "network", "precision", "minibatch", "ms_per_update", "threads"}
+    {"task", "network", "precision", "minibatch", "optimizer", "compiled", "ms_per_update", "ms_optimizer",
+     "threads"}
 
     python bench/ppo_update.py                          # reach and push, jv and jt networks, 2048
     python bench/ppo_update.py --tasks push --minibatch 2048 4096
+    python bench/ppo_update.py --tasks push --spaces jv --optimizer plain fused --compile off on
+
+optimizer: Adam's plain loop over the parameters or its fused kernel (the training's); compiled: the
+actor's and critic's MLPs through torch.compile. At --threads 1 timed in the process's CPU seconds
+(wall time on an idle machine, and steadier beside other work), else in wall seconds.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import statistics
 import time
@@ -22,7 +29,7 @@ from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.envs.factory import make_sim_env
 from pipeline.envs.torchrl_env import PandaTorchEnv
-from pipeline.rl.ppo import autocast, build_agent, cpu_has_fast_bf16
+from pipeline.rl.ppo import autocast, build_agent, cpu_has_fast_bf16, make_optimizer
 
 
 def fake_batch(env: PandaTorchEnv, actor, critic, size: int) -> TensorDict:
@@ -37,33 +44,44 @@ def fake_batch(env: PandaTorchEnv, actor, critic, size: int) -> TensorDict:
     return td
 
 
-def measure(task: str, space: str, precision: str, size: int, threads: int, repeats: int) -> dict:
+def measure(
+    task: str, space: str, precision: str, size: int, threads: int, repeats: int, optimizer: str, compiled: bool
+) -> dict:
+    clock = time.process_time if threads == 1 else time.perf_counter  # CPU time sums over threads
     cfg = validate(compose_config([f"task={task}", f"action_space={space}", "tracking=none"]))
     torch.set_num_threads(threads)
     vec_env = make_sim_env(cfg, 2, 0)
     env = PandaTorchEnv(vec_env)
     actor, critic, _, loss_module, _ = build_agent(cfg, env)
-    optimizer = torch.optim.Adam(loss_module.parameters(), lr=1e-4, eps=1e-5)
+    if compiled:
+        for head in (actor.module[0].module, critic.module):
+            head.body.compile()  # in place: the loss keeps the parameters it was built with
+    adam = make_optimizer(loss_module, 1e-4, fused=optimizer == "fused")
     batch = fake_batch(env, actor, critic, size)
-    times = []
+    times, adam_times = [], []
     for i in range(repeats + 3):  # the first few warm up the kernels
-        start = time.perf_counter()
+        start = clock()
         with autocast(precision):
             losses = loss_module(batch)
         loss = losses["loss_objective"] + losses["loss_critic"]
-        optimizer.zero_grad()
+        adam.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(loss_module.parameters(), 1.0)
-        optimizer.step()
+        stepped = clock()
+        adam.step()
         if i >= 3:
-            times.append(time.perf_counter() - start)
+            times.append(clock() - start)
+            adam_times.append(clock() - stepped)
     vec_env.close()
     return {
         "task": task,
         "network": space,
         "precision": precision,
         "minibatch": size,
+        "optimizer": optimizer,
+        "compiled": compiled,
         "ms_per_update": round(1000 * statistics.median(times), 2),
+        "ms_optimizer": round(1000 * statistics.median(adam_times), 2),  # of which Adam's step
         "threads": threads,
     }
 
@@ -75,13 +93,17 @@ def main() -> None:
     parser.add_argument("--minibatch", nargs="+", type=int, default=[2048])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--optimizer", nargs="+", choices=["plain", "fused"], default=["fused"])
+    parser.add_argument("--compile", nargs="+", choices=["off", "on"], default=["off"])
     args = parser.parse_args()
     precisions = ["fp32", "bf16"] if cpu_has_fast_bf16() else ["fp32"]
     for task in args.tasks:
         for space in args.spaces:
-            for size in args.minibatch:
-                for precision in precisions:
-                    print(json.dumps(measure(task, space, precision, size, args.threads, args.repeats)), flush=True)
+            for size, precision, optimizer, compiled in itertools.product(
+                args.minibatch, precisions, args.optimizer, args.compile
+            ):
+                row = measure(task, space, precision, size, args.threads, args.repeats, optimizer, compiled == "on")
+                print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":

@@ -146,6 +146,13 @@ def build_agent(cfg: Config, env):
     return actor, critic, norm, loss, advantage
 
 
+def make_optimizer(loss_module, lr: float, fused: bool = True) -> torch.optim.Adam:
+    """Adam over actor and critic. fused: one kernel over all parameters instead of a Python loop
+    over them, the same update up to rounding, and a push network's step costs a third of the plain
+    one's (python bench/ppo_update.py --optimizer plain fused)."""
+    return torch.optim.Adam(loss_module.parameters(), lr=lr, eps=1e-5, fused=fused)
+
+
 def gradient_groups(ppo, actor, critic, loss_module) -> list[list[torch.nn.Parameter]]:
     """The parameter groups that task.ppo.max_grad_norm bounds one by one: the actor and the critic
     apart (clip_grad_per_network), or all together. Together, a critic loss of ~100 (push's returns

@@ -30,6 +30,7 @@ from pipeline.rl.ppo import (
     build_agent,
     fingerprint,
     gradient_groups,
+    make_optimizer,
     resolve_precision,
     reward_term_means,
 )
@@ -65,7 +66,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     vec_env = make_sim_env(cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes)
     env = PandaTorchEnv(vec_env)
     actor, critic, norm, loss_module, advantage = build_agent(cfg, env)
-    optimizer = torch.optim.Adam(loss_module.parameters(), lr=ppo.lr, eps=1e-5)
+    optimizer = make_optimizer(loss_module, ppo.lr)
     actor_head = actor.module[0].module
     evaluate_grid = grid_evaluator(cfg)
     stats = EpisodeStats.zeros(ppo.n_envs)
