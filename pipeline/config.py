@@ -339,11 +339,23 @@ class SweepConfig:
 
 
 @dataclass
-class TuneConfig:
-    """+sweep=tune: each Optuna trial trains these spaces at this budget (pipeline/tune.py)."""
+class TuneTaskConfig:
+    """One task's search: the spaces a trial trains, its budget, and the search space (Optuna
+    sweeper syntax, e.g. `task.ppo.lr: tag(log, interval(1e-4, 1e-3))`)."""
 
     spaces: list[str] = field(default_factory=list)
     frames: int = 0
+    params: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class TuneConfig:
+    """+sweep=tune: each Optuna trial trains these spaces at this budget (pipeline/tune.py); by
+    default those of tune.tasks.<task>."""
+
+    spaces: list[str] = field(default_factory=list)
+    frames: int = 0
+    tasks: dict[str, TuneTaskConfig] = field(default_factory=dict)
 
     def check(self) -> None:
         names = SPACES.names()

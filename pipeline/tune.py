@@ -23,6 +23,21 @@ from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 TRIAL_DIR = "tune/{task}/trial{number}"
 
 
+def search_space(cfg: DictConfig, trial) -> None:
+    """The Optuna sweeper's custom_search_space: sample this task's tune.tasks.<task>.params into the
+    trial, in the sweeper's own syntax and parser. A parameter fixed on the command line (a trial
+    user attribute by then) stays fixed."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra_plugins.hydra_optuna_sweeper._impl import create_optuna_distribution_from_override
+
+    params = cfg.tune.tasks[cfg.task.name].params
+    overrides = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    for override in overrides:
+        name = override.get_key_element()
+        if name not in trial.user_attrs:
+            trial._suggest(name, create_optuna_distribution_from_override(override))  # as the sweeper's own params
+
+
 def trial_overrides(dcfg: DictConfig) -> list[str]:
     """The overrides that make this trial: the command line's and the sampled values (not the sweep's
     own, which would start a multirun again)."""

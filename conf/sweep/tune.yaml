@@ -1,18 +1,41 @@
 # @package _global_
 # Hyperparameter search, part of the method as in the paper (which tuned learning rates and reward
-# scales over 20,000 agents): Optuna's TPE over a small, explicit space of PPO and reward values.
+# scales over 20,000 agents): Optuna's TPE over a small, explicit space of PPO and reward values,
+# one per task (tune.tasks.<task>).
 #   python -m pipeline -m +sweep=tune task=push
 #   python -m pipeline -m +sweep=tune task=reach hydra.sweeper.n_trials=8 tune.frames=300000
 # Each trial trains and evaluates in simulation every space of tune.spaces at tune.frames; the
 # objective is their mean simulated success (pipeline/tune.py). Each trial is an MLflow run under the
 # sweep's parent run; the best values are in <paths.root>/multirun/optimization_results.yaml and go
 # into conf/task/<task>.yaml by hand, with a comment naming this sweep and its budget.
+# A value given on the command line (task.ppo.epochs=4) is fixed and leaves the search space.
 defaults:
   - override /hydra/sweeper: optuna
 
 tune:
-  spaces: [jv, cp, mi_delta_jp]   # one joint velocity, one Cartesian position, one delta space
-  frames: 500_000
+  spaces: ${tune.tasks.${task.name}.spaces}
+  frames: ${tune.tasks.${task.name}.frames}
+  tasks:
+    reach:
+      spaces: [jv, cp, mi_delta_jp]   # one joint velocity, one Cartesian position, one delta space
+      frames: 500_000                 # a quarter of the default: at 2M every space ends near 100%
+      params:                         # in the Optuna sweeper's syntax (its `params`)
+        task.ppo.lr: tag(log, interval(1e-4, 1e-3))
+        task.ppo.epochs: range(3, 6)  # 3 to 6, inclusive
+        task.ppo.init_log_std: interval(-1.5, -0.3)
+        task.rewards.length_scale: interval(0.05, 0.3)
+        task.rewards.velocity: tag(log, interval(1e-3, 2e-2))
+        task.rewards.smoothness: tag(log, interval(2e-3, 5e-2))
+    push:
+      spaces: [jv, cp, mi_delta_cp]   # the spaces item 2 of the learning issue measures over 3 seeds
+      frames: 3_000_000               # half the default: jv ended 22% at 3M and 85% at 6M (docs/learning.md)
+      params:
+        task.ppo.lr: tag(log, interval(1e-4, 1e-3))
+        task.ppo.epochs: range(3, 6)
+        task.ppo.init_log_std: interval(-1.5, -0.3)
+        task.rewards.length_scale: interval(0.1, 0.5)   # the hand starts 0.46-0.56 m from the box
+        task.rewards.push: interval(2.0, 10.0)          # r_push against r_dist + r_exact
+        task.rewards.exact_epsilon: interval(0.04, 0.1)
 sweep:
   name: tune
 hydra:
@@ -28,10 +51,5 @@ hydra:
       _target_: optuna.samplers.TPESampler
       seed: 0
       n_startup_trials: 6
-    params:
-      task.ppo.lr: tag(log, interval(1e-4, 1e-3))
-      task.ppo.epochs: range(3, 6)           # 3 to 6, inclusive
-      task.ppo.init_log_std: interval(-1.5, -0.3)
-      task.rewards.length_scale: interval(0.05, 0.3)
-      task.rewards.velocity: tag(log, interval(1e-3, 2e-2))
-      task.rewards.smoothness: tag(log, interval(2e-3, 5e-2))
+    custom_search_space: pipeline.tune.search_space   # samples tune.tasks.<task>.params
+    params: {}

@@ -76,3 +76,27 @@ def test_tune_spaces_are_validated(tmp_path):
     )
     assert result.returncode != 0
     assert "bogus" in output(result)
+
+
+def test_a_push_tune_trial_samples_the_push_search_space(tmp_path):
+    result = cli(
+        [
+            "-m",
+            "+sweep=tune",
+            "task=push",
+            "hydra.sweeper.n_trials=1",
+            "tune.frames=512",
+            "tune.spaces=[jv]",
+            f"paths.root={tmp_path / 'out'}",
+            "tracking=none",
+            *TINY,
+        ],
+        cwd=tmp_path,
+        timeout=600,
+    )
+    assert result.returncode == 0, output(result)
+    best = yaml.safe_load((tmp_path / "out" / "multirun" / "optimization_results.yaml").read_text())
+    assert {"task.rewards.push", "task.rewards.exact_epsilon"} <= set(best["best_params"])
+    assert (
+        tmp_path / "out" / "tune" / "push" / "trial0" / "runs" / "push" / "jv" / "seed0" / "eval_sim.parquet"
+    ).exists()
