@@ -8,8 +8,18 @@
   network, longer episodes), scaled to the default budget per frame;
 and an extrapolation line for the paper's sweep (13 x 2 x 5 runs) from the measured per-run times.
 
+`--estimate` runs nothing: it sizes the paper's sweep from the runs bench/learning.py measured at
+today's defaults (docs/bench/learning.jsonl, rows whose setup id is the pair's current one), each
+pair's median training time x 5 seeds (a pair not measured yet: its task's median, named in
+`unmeasured`), plus the twin stages the study adds per pair (docs/bench/eval_stages.jsonl: eval_real
+for real.select_top_k seeds, the gap stage for real.gap_top_k), two runs at a time when the rows were
+measured at one thread each (2 cores):
+
+    {"sweep", "runs", "wall_s", "per_run_s", "jobs", "train_s_median", "unmeasured"}
+
     python bench/sweep.py --root outputs/sample   # keeps the runs (the README's table comes from them)
     python bench/sweep.py --quick                 # smoke only
+    python bench/sweep.py --estimate >> docs/bench/sweep.jsonl
 """
 
 from __future__ import annotations
@@ -43,6 +53,51 @@ def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dic
     return {"sweep": name, "runs": runs, "wall_s": round(wall, 1), "per_run_s": round(wall / runs, 1), "jobs": jobs}
 
 
+def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
+    """The paper's sweep sized from measured runs at today's defaults (see the module docstring):
+    rows, bench/learning.py's lines as a DataFrame; stages, bench/eval.py --stages' lines."""
+    import statistics
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from learning import setup_id
+
+    from pipeline.compose import compose_config, load_config
+
+    real = load_config(["+sweep=paper"]).real  # the study sends select_top_k seeds to the robot, gap_top_k to the gap
+    total, medians, unmeasured, threads = 0.0, {}, [], set()
+    for task in ("reach", "push"):
+        per_space = {}
+        for space in ACTION_SPACE_NAMES:
+            current = setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+            runs = rows[(rows["task"] == task) & (rows["action_space"] == space) & (rows.get("setup") == current)]
+            if not runs.empty:
+                per_space[space] = float(runs["seconds"].median())
+                threads |= set(runs["threads"].dropna().astype(int))
+        if not per_space:
+            raise SystemExit(f"no {task} run at today's defaults: run bench/learning.py --task {task} first")
+        medians[task] = round(statistics.median(per_space.values()))
+        unmeasured += [f"{task}/{s}" for s in ACTION_SPACE_NAMES if s not in per_space]
+        train = sum(per_space.get(s, medians[task]) for s in ACTION_SPACE_NAMES) * seeds
+
+        def stage_s(name: str) -> float:
+            times = [r["seconds"] for r in stages if r["stage"] == name and r["task"] == task]
+            return statistics.fmean(times) if times else 0.0
+
+        twin = len(ACTION_SPACE_NAMES) * (real.select_top_k * stage_s("eval_real") + real.gap_top_k * stage_s("gap"))
+        total += train + twin
+    jobs = 2 if threads == {1} else 1  # one-thread runs go two at a time on 2 cores
+    runs = 2 * len(ACTION_SPACE_NAMES) * seeds
+    return {
+        "sweep": "paper (estimated from bench/learning.py's runs at today's defaults, plus eval_real and gap)",
+        "runs": runs,
+        "wall_s": round(total / jobs),
+        "per_run_s": None,
+        "jobs": jobs,
+        "train_s_median": medians,
+        "unmeasured": unmeasured,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="the smoke sweep only")
@@ -51,7 +106,18 @@ def main() -> None:
     )
     parser.add_argument("--jobs", type=int, default=1, help="parallel jobs (hydra.launcher.n_jobs)")
     parser.add_argument("--push-frames", type=int, default=200_000, help="training budget of the push sample run")
+    parser.add_argument(
+        "--estimate", action="store_true", help="size the paper's sweep from measured runs; run nothing"
+    )
     args = parser.parse_args()
+    if args.estimate:
+        import pandas as pd
+
+        bench = Path(__file__).resolve().parents[1] / "docs" / "bench"
+        rows = pd.DataFrame([json.loads(line) for line in (bench / "learning.jsonl").read_text().splitlines() if line])
+        stages = [json.loads(line) for line in (bench / "eval_stages.jsonl").read_text().splitlines() if line]
+        print(json.dumps(estimate(rows, stages)), flush=True)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.root or tmp)
         tracking = f"tracking.uri=sqlite:///{root.resolve()}/mlflow.db"

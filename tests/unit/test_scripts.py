@@ -1,9 +1,13 @@
-"""scripts/: the README's learning table is what render_benchmarks.py makes of docs/bench/learning.jsonl; reward_terms.py."""
+"""scripts/: the README's learning table is what render_benchmarks.py makes of docs/bench/learning.jsonl; reward_terms.py;
+bench/sweep.py's study estimate."""
 
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
+
+from pipeline.compose import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -68,3 +72,35 @@ def test_reward_terms_averages_each_term_per_window_of_frames():
     assert table["er_mean"].tolist() == [2.0, 6.0] and table["reward_push"].round(6).tolist() == [0.2, 0.6]
     assert table["object_lost"].tolist() == [1, 2]  # train.csv's totals become the episodes lost per window
     assert "loss_critic" not in table
+
+
+def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id
+    from sweep import estimate
+
+    def row(task, space, seconds, setup=None):
+        setup = setup or setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+        return {"task": task, "action_space": space, "seconds": seconds, "threads": 1, "setup": setup}
+
+    rows = pd.DataFrame(
+        [
+            row("reach", "jv", 100.0),
+            row("reach", "cp", 300.0),
+            row("reach", "jp", 9999.0, setup="old"),
+            row("push", "cp", 1000.0),
+        ]
+    )
+    stages = [
+        {"stage": "eval_real", "task": "reach", "seconds": 10.0},
+        {"stage": "gap", "task": "reach", "seconds": 100.0},
+    ]
+    out = estimate(rows, stages)
+    reach = (100 + 300 + 11 * 200) * 5 + 13 * (3 * 10 + 1 * 100)  # unmeasured pairs at the task's median
+    push = 13 * 1000 * 5
+    assert out["jobs"] == 2 and out["runs"] == 130  # one-thread runs, two at a time
+    assert out["wall_s"] == round((reach + push) / 2)
+    assert out["train_s_median"] == {"reach": 200, "push": 1000}
+    assert "reach/jp" in out["unmeasured"] and "reach/jv" not in out["unmeasured"]
