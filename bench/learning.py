@@ -2,14 +2,15 @@
 simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
 
     {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "frames_to_80", "seconds_to_80",
-     "frames_to_95", "seconds_to_95", "curve", "frames", "seconds", "frames_per_s", "precision", "threads",
-     "overrides", "setup", "commit"}
+     "frames_to_95", "seconds_to_95", "curve", "curve_points", "frames", "seconds", "frames_per_s", "precision",
+     "threads", "overrides", "setup", "commit"}
 
 sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
 paper's reset rule), final_distance_cm the median over those episodes of the distance to the goal at
 their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
 from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
+`curve_points` is that curve, [[frames, value], ...]: reach's every evaluation, push's mean per 0.25M frames.
 `setup` hashes the composed config the learning depends on (not the seed, threads or paths), so
 seeds measured at different commits of the same setup are rendered together.
 A long measurement is made in parts: each run appends its line as soon as it is done.
@@ -79,6 +80,22 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
     return int(row["frames"]), round(float(row["seconds"]), 1)
 
 
+#: Push's training success is binned over this many frames for the row's curve (reach: every grid evaluation).
+CURVE_BIN = 250_000
+
+
+def curve_points(log: pd.DataFrame, column: str, binned: bool) -> list[list]:
+    """[[frames, value], ...] of train.csv's `column`: each graded iteration, or the mean over each
+    CURVE_BIN frames (at the bin's end), so a row carries its learning curve in a few dozen points."""
+    graded = log.dropna(subset=[column])
+    if binned:
+        bins = (graded["frames"] - 1) // CURVE_BIN
+        graded = (
+            graded.groupby(bins).agg(frames=("frames", "max"), value=(column, "mean")).rename(columns={"value": column})
+        )
+    return [[int(f), round(float(v), 4)] for f, v in zip(graded["frames"], graded[column])]
+
+
 def measure(
     task: str,
     space: str,
@@ -121,6 +138,7 @@ def measure(
         "frames_to_95": to_95[0],
         "seconds_to_95": to_95[1],
         "curve": curve,
+        "curve_points": curve_points(log, curve, binned=task != "reach"),
         "frames": int(log["frames"].iloc[-1]),
         "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
