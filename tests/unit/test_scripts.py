@@ -104,3 +104,26 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
     assert out["wall_s"] == round((reach + push) / 2)
     assert out["train_s_median"] == {"reach": 200, "push": 1000}
     assert "reach/jp" in out["unmeasured"] and "reach/jv" not in out["unmeasured"]
+
+
+def test_plot_learning_draws_the_committed_curves(tmp_path):
+    import subprocess
+
+    out = tmp_path / "curves.png"
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "plot_learning.py"),
+            "--task",
+            "reach",
+            "--spaces",
+            "jv",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "bf16" in result.stdout and out.stat().st_size > 10_000
