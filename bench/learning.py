@@ -1,12 +1,13 @@
 """Does every action space learn? Train (task, space, seed) at the config's budget, evaluate in
 simulation by the paper's protocol, and append one JSON line per run to docs/bench/learning.jsonl:
 
-    {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "frames_to_80", "seconds_to_80",
+    {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "eval_episodes", "frames_to_80", "seconds_to_80",
      "frames_to_95", "seconds_to_95", "curve", "curve_points", "frames", "seconds", "frames_per_s", "precision",
      "threads", "overrides", "setup", "commit"}
 
-sr_sim is the eval_sim stage's success rate (reach: the 27-goal grid; push: chained episodes with the
-paper's reset rule), final_distance_cm the median over those episodes of the distance to the goal at
+sr_sim is the eval_sim stage's success rate over eval_episodes episodes (reach: the 27-goal grid; push:
+chained episodes with the paper's reset rule, 4 in each of 27 worlds; rows before eval_episodes was
+recorded judged push on 27 episodes, one a world, none chained), final_distance_cm the median over those episodes of the distance to the goal at
 their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
 from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
@@ -133,6 +134,7 @@ def measure(
         "seed": seed,
         "sr_sim": round(metrics.success_rate(evaluation), 4),
         "final_distance_cm": round(float(metrics.final_distances(evaluation).median() * 100), 1),
+        "eval_episodes": int(evaluation["episode"].nunique()),
         "frames_to_80": to_80[0],
         "seconds_to_80": to_80[1],
         "frames_to_95": to_95[0],

@@ -24,7 +24,7 @@ train:
   stagger_episodes: true  # the worlds' first episodes end at random steps, so every rollout mixes episode phases
 
 eval:
-  episodes: 27            # reach: cycles over the goal grid (27 = 3x3x3); push: chained episodes
+  episodes: ${task.eval_episodes}  # per task: reach cycles over the goal grid (27 = 3x3x3); push chains 4 episodes in each of 27 worlds
   n_envs: 27              # worlds evaluated in parallel in simulation
   video: false            # render a few evaluation episodes to video and log them to MLflow
   video_episodes: 2

@@ -155,6 +155,7 @@ class TaskConfig:
     goal_low: list[float] = MISSING
     goal_high: list[float] = MISSING
     eval_grid: list[int] = MISSING  # reach: goals per axis of the evaluation grid
+    eval_episodes: int = MISSING  # eval.episodes' default: reach the grid's goals, push chained episodes
     object_low: list[float] = field(default_factory=list)  # push: object start area (x, y)
     object_high: list[float] = field(default_factory=list)
     object_half_size: float = 0.0

@@ -82,6 +82,7 @@ ADDED_LATER = {
     ("task", "rewards", "push_approach_offset"): 0.0,
     ("task", "ppo", "clip_grad_per_network"): False,
     ("task", "ppo", "normalize_reward"): False,
+    ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
 }
 
 
@@ -108,6 +109,7 @@ def fingerprint(cfg: Config) -> str:
     kept["action_space"] = legacy_action_space(kept["action_space"])
     drop_added_later(kept)
     kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
+    kept["task"].pop("eval_episodes", None)  # evaluation only
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
