@@ -31,13 +31,12 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.eval_sim task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking} ${study.overrides}
+      paths.root=${study.root} tracking.enabled=${study.tracking} ${study.overrides}
     deps:
       - pipeline
       - conf
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/checkpoint.pt
     params:
-      - study.eval_episodes
       - study.overrides
     outs:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed${item.seed}/eval_sim.parquet
@@ -49,7 +48,7 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.eval_real task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking}
+      paths.root=${study.root} tracking.enabled=${study.tracking}
       real.select_top_k=${study.select_top_k} real.select_seeds=[0,1,2,3,4] ${study.overrides}
     deps:
       - pipeline
@@ -63,7 +62,6 @@ stages:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed3/train.csv
       - ${study.root}/runs/${item.task}/${item.action_space}/seed4/train.csv
     params:
-      - study.eval_episodes
       - study.select_top_k
       - study.overrides
     outs:
@@ -93,7 +91,7 @@ stages:
       seed: ${study.seeds}
     cmd: >-
       python -m pipeline.stages.gap task=${item.task} action_space=${item.action_space} seed=${item.seed}
-      paths.root=${study.root} eval.episodes=${study.eval_episodes} tracking.enabled=${study.tracking}
+      paths.root=${study.root} tracking.enabled=${study.tracking}
       real.select_top_k=${study.select_top_k} real.select_seeds=[0,1,2,3,4] real.gap_top_k=${study.gap_top_k} ${study.overrides}
     deps:
       - pipeline
@@ -106,7 +104,6 @@ stages:
       - ${study.root}/runs/${item.task}/${item.action_space}/seed3/train.csv
       - ${study.root}/runs/${item.task}/${item.action_space}/seed4/train.csv
     params:
-      - study.eval_episodes
       - study.select_top_k
       - study.gap_top_k
       - study.overrides

@@ -102,9 +102,8 @@ def project(tmp_path_factory):
     params["study"] |= {
         "tasks": ["reach"],
         "action_spaces": ["jv"],
-        "eval_episodes": 2,
         "tracking": False,
-        "overrides": " ".join(o for o in TINY if not o.startswith("eval.episodes=")),
+        "overrides": " ".join(TINY),
     }
     (root / "params.yaml").write_text(yaml.safe_dump(params))
     first = dvc(["repro"], root)
