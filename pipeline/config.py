@@ -161,6 +161,7 @@ class TaskConfig:
     object_half_size: float = 0.0
     min_goal_distance: float = 0.0
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
+    chain_episodes: bool = False  # push training: boxes start where the last episode left them (the evaluation's rule)
     frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
     torque_extra_layers: list[int] = MISSING  # prepended for torque spaces (jt), as the paper does

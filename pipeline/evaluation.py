@@ -162,7 +162,7 @@ def evaluate(cfg, env: PandaVecEnv, policy: Policy) -> pd.DataFrame:
     if cfg.task.name == "reach":
         goals = reach_grid(cfg.task.goal_low, cfg.task.goal_high, cfg.task.eval_grid)
         return evaluate_reach(env, policy, goals, cfg.eval.episodes)
-    return evaluate_push(env, policy, cfg.eval.episodes, cfg.task.max_eval_distance)
+    return evaluate_push(env, policy, cfg.eval.episodes)
 
 
 def evaluate_reach(env: PandaVecEnv, policy: Policy, goals: np.ndarray, episodes: int) -> pd.DataFrame:
@@ -182,11 +182,10 @@ def evaluate_reach(env: PandaVecEnv, policy: Policy, goals: np.ndarray, episodes
     return pd.concat(tables, ignore_index=True)
 
 
-def evaluate_push(
-    env: PandaVecEnv, policy: Policy, episodes: int, area_margin: float, moved_threshold: float = 0.01
-) -> pd.DataFrame:
+def evaluate_push(env: PandaVecEnv, policy: Policy, episodes: int) -> pd.DataFrame:
     """Chained push episodes in each world: the object starts where the last episode left it, and is
-    reset only when it left the goal area (by more than area_margin) or did not move in the episode."""
+    reset only when it left the goal area (by more than the task's area_margin, task.max_eval_distance)
+    or did not move in the episode (Push.next_objects)."""
     task = env.task
     n = env.n_worlds
     objects = task.sample_object(env.rng, n)
@@ -204,16 +203,7 @@ def evaluate_push(
         tables.append(table)
         final = table.loc[table.groupby("episode")["step"].idxmax()].sort_values("episode")
         end = final[["obj_x", "obj_y", "obj_z"]].to_numpy()
-        moved = np.linalg.norm(end[:, :2] - objects[:count, :2], axis=1) >= moved_threshold
-        inside = np.all(
-            (end[:, :2] >= task.goal_low[:2] - area_margin) & (end[:, :2] <= task.goal_high[:2] + area_margin), axis=1
-        )
-        keep = moved & inside & ~final["object_lost"].to_numpy(bool)
-        objects[:count] = np.where(
-            keep[:, None],
-            np.concatenate([end[:, :2], np.full((count, 1), task.object_half_size)], axis=1),
-            task.sample_object(env.rng, count),
-        )
+        objects[:count] = task.next_objects(env.rng, objects[:count], end, final["object_lost"].to_numpy(bool))
         next_id += count
     return pd.concat(tables, ignore_index=True)
 

@@ -7,6 +7,7 @@ goal_low: [0.3, -0.35, 0.15]   # m, goal sampling box (robot base frame)
 goal_high: [0.65, 0.35, 0.6]   # x <= 0.65: with 0.7 the far corner sat at the edge of the arm's reach
 eval_grid: [3, 3, 3]        # evaluation goals: a grid spanning the goal box
 eval_episodes: 27           # eval.episodes: each goal of the grid once
+chain_episodes: false       # push only (no object here)
 frames: 2_000_000            # the default training budget (train.frames), environment steps summed over worlds
 network: [512, 256, 128, 64]        # the paper's reach MLP (policy and value)
 torque_extra_layers: [1024, 1024]   # jt gets two more layers, as the paper's

@@ -37,6 +37,7 @@ def make_task(cfg: Config) -> Task:
         object_high=t.object_high,
         object_half_size=t.object_half_size,
         min_goal_distance=t.min_goal_distance,
+        area_margin=t.max_eval_distance,
     )
 
 
@@ -55,7 +56,12 @@ def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomiza
 
 
 def make_sim_env(
-    cfg: Config, n_worlds: int, seed: int, track_constraints: bool = False, stagger_episodes: bool = False
+    cfg: Config,
+    n_worlds: int,
+    seed: int,
+    track_constraints: bool = False,
+    stagger_episodes: bool = False,
+    chain_episodes: bool = False,
 ) -> PandaVecEnv:
     """The training simulation for cfg's task and action space, N worlds."""
     s = cfg.sim
@@ -80,6 +86,7 @@ def make_sim_env(
         randomization=randomization,
         track_constraints=track_constraints,
         stagger_episodes=stagger_episodes,
+        chain_episodes=chain_episodes,
     )
 
 

@@ -128,14 +128,28 @@ class Push(Task):
         object_high,
         object_half_size: float,
         min_goal_distance: float,
+        area_margin: float = 0.0,
+        moved_threshold: float = 0.01,
     ):
         super().__init__(rewards_, success_epsilon, goal_low, goal_high, init_noise)
         self.object_low, self.object_high = np.asarray(object_low, float), np.asarray(object_high, float)
         self.object_half_size, self.min_goal_distance = object_half_size, min_goal_distance
+        self.area_margin, self.moved_threshold = area_margin, moved_threshold
 
     def sample_object(self, rng, n) -> np.ndarray:
         xy = rng.uniform(self.object_low, self.object_high, (n, 2))
         return np.concatenate([xy, np.full((n, 1), self.object_half_size)], axis=1)
+
+    def next_objects(self, rng, start: np.ndarray, end: np.ndarray, lost: np.ndarray) -> np.ndarray:
+        """Where the next episodes' boxes start, by the paper's chaining rule: where the last episode
+        left them (start, end: (N, 3) positions), unless the box left the goal area by more than
+        area_margin, fell off the table (lost) or moved less than moved_threshold; those start afresh."""
+        moved = np.linalg.norm(end[:, :2] - start[:, :2], axis=1) >= self.moved_threshold
+        low, high = self.goal_low[:2] - self.area_margin, self.goal_high[:2] + self.area_margin
+        inside = np.all((end[:, :2] >= low) & (end[:, :2] <= high), axis=1)  # False for NaN too
+        keep = moved & inside & ~np.asarray(lost, bool)
+        kept = np.concatenate([end[:, :2], np.full((len(end), 1), self.object_half_size)], axis=1)
+        return np.where(keep[:, None], kept, self.sample_object(rng, len(end)))
 
     def sample_goal(self, rng, obj: np.ndarray) -> np.ndarray:
         """Goals on the table at least min_goal_distance from the object (rejection sampling)."""

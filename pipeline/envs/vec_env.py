@@ -70,11 +70,15 @@ class PandaVecEnv:
         randomization: ObjectRandomization | None = None,
         track_constraints: bool = False,
         stagger_episodes: bool = False,
+        chain_episodes: bool = False,
     ):
         self.task, self.action_space, self.backend, self.kinematics = task, action_space, backend, kinematics
         # Training: the first full reset gives each world a random head start on its time limit, so
         # the worlds' episodes end at different steps and every rollout holds every phase of an episode.
         self._stagger = stagger_episodes
+        # Push training: a new episode's box starts where the last one left it, by the evaluation's
+        # chaining rule (Push.next_objects), so training starts boxes where evaluation does.
+        self._chain = chain_episodes and task.has_object
         self.n_worlds, self.episode_steps = backend.n_worlds, episode_steps
         self.randomization, self.track_constraints = randomization, track_constraints
         self.seed(seed)
@@ -94,6 +98,7 @@ class PandaVecEnv:
         self.table = Table.from_model(backend.model) if task.has_object else None
         self.object_lost_total = 0
         self._object_off = np.zeros(n, bool)  # the box is off the table in this episode already
+        self._episode_obj = np.full((n, 3), np.nan)  # where each world's box started its episode (NaN: none yet)
 
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
@@ -124,9 +129,10 @@ class PandaVecEnv:
         worlds = np.flatnonzero(mask)
         if len(worlds) == 0:
             return self.obs
-        start = start or self.task.sample_start(self.rng, len(worlds))
+        start = start or self._sample_start(worlds)
         qpos = start.q
         if self.task.has_object:
+            self._episode_obj[worlds] = start.obj
             qpos = np.concatenate([start.q, start.obj, np.tile(IDENTITY_QUAT, (len(worlds), 1))], axis=1)
             if self.randomization is not None:
                 self.randomization.apply(self.backend, worlds, self.rng)
@@ -145,6 +151,15 @@ class PandaVecEnv:
         self.action_space.reset(self.fb, mask)
         self.obs = self.task.observe(self._world(self.fb))
         return self.obs
+
+    def _sample_start(self, worlds: np.ndarray):
+        """The task's random start for these worlds; with chained episodes each box starts where its
+        last episode left it, unless the chaining rule starts it afresh."""
+        if not self._chain:
+            return self.task.sample_start(self.rng, len(worlds))
+        end, _ = self.backend.object_pose()
+        objects = self.task.next_objects(self.rng, self._episode_obj[worlds], end[worlds], self._object_off[worlds])
+        return self.task.sample_start(self.rng, len(worlds), obj=objects)
 
     def step(self, action: np.ndarray) -> StepResult:
         action = np.asarray(action, dtype=np.float64)
@@ -227,6 +242,7 @@ class PandaVecEnv:
             "fresh": self._fresh.copy(),
             "history": self._history,
             "object_off": self._object_off.copy(),
+            "episode_obj": self._episode_obj.copy(),
             "rng": self.rng.bit_generator.state,
             "unstable_total": self.unstable_total,
             "object_lost_total": self.object_lost_total,
@@ -240,6 +256,7 @@ class PandaVecEnv:
         self.previous_action, self.obs = state["previous_action"].copy(), state["obs"].copy()
         self._fresh, self._history = state["fresh"].copy(), state["history"]
         self._object_off = np.asarray(state.get("object_off", np.zeros(self.n_worlds, bool))).copy()
+        self._episode_obj = np.asarray(state.get("episode_obj", np.full((self.n_worlds, 3), np.nan))).copy()
         self.rng.bit_generator.state = state["rng"]
         self.unstable_total = int(state.get("unstable_total", 0))
         self.object_lost_total = int(state.get("object_lost_total", 0))

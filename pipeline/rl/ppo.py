@@ -83,6 +83,7 @@ ADDED_LATER = {
     ("task", "ppo", "clip_grad_per_network"): False,
     ("task", "ppo", "normalize_reward"): False,
     ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
+    ("task", "chain_episodes"): False,
 }
 
 

@@ -63,7 +63,9 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     torch.set_num_threads(train.torch_threads)
     torch.manual_seed(cfg.seed)
 
-    vec_env = make_sim_env(cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes)
+    vec_env = make_sim_env(
+        cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes, chain_episodes=cfg.task.chain_episodes
+    )
     env = PandaTorchEnv(vec_env)
     actor, critic, norm, loss_module, advantage = build_agent(cfg, env)
     optimizer = make_optimizer(loss_module, ppo.lr)

@@ -19,6 +19,7 @@ from pipeline.envs.factory import make_sim_env
 from pipeline.envs.table import HEIGHT_BOUND
 from pipeline.envs.tasks import EpisodeStart
 from pipeline.envs.torchrl_env import PandaTorchEnv
+from pipeline.envs.vec_env import IDENTITY_QUAT
 from pipeline.evaluation import evaluate_push, run_episodes
 from pipeline.robot.limits import JOINT, N_JOINTS, Q_DEFAULT
 
@@ -159,7 +160,7 @@ def test_evaluation_ends_a_lost_episode_at_its_flag_and_resets_the_object():
         # Chained push episodes: the lost box gets a fresh start on the table, even though it "moved".
         samples = iter([boxes, _boxes(2, 2), _boxes(3, 2)])
         env.task.sample_object = lambda rng, n: next(samples)[:n].copy()
-        table = evaluate_push(env, lambda obs: np.zeros((2, N_JOINTS)), episodes=4, area_margin=0.1)
+        table = evaluate_push(env, lambda obs: np.zeros((2, N_JOINTS)), episodes=4)
         starts = table.groupby("episode")[["start_obj_x", "start_obj_y"]].first().to_numpy()
         np.testing.assert_allclose(starts[3], _boxes(2, 2)[1, :2])  # episode 3 = world 1's next episode
         assert table.groupby("episode")["object_lost"].any().tolist() == [False, True, False, False]
@@ -183,3 +184,20 @@ def test_a_restored_push_env_continues_exactly():
             np.testing.assert_array_equal(a.step(action).obs, b.step(action).obs)
     finally:
         a.close(), b.close()
+
+
+def test_chained_training_episodes_start_each_box_where_the_last_episode_left_it():
+    cfg = _config()
+    env = make_sim_env(cfg, 2, seed=0, chain_episodes=True)
+    try:
+        env.reset(None, _start(env, _boxes(0, 2)))
+        moved = np.concatenate(
+            [np.tile(Q_DEFAULT, (2, 1)), _boxes(0, 2) + [[0.05, 0.02, 0.0], [0.0, 0.0, 0.0]]], axis=1
+        )
+        env.backend.reset(np.ones(2, bool), np.concatenate([moved, np.tile(IDENTITY_QUAT, (2, 1))], axis=1))
+        env.reset(np.ones(2, bool))  # world 0's box moved 5.4 cm, world 1's did not move
+        obj, _ = env.backend.object_pose()
+        np.testing.assert_allclose(obj[0, :2], _boxes(0, 2)[0, :2] + [0.05, 0.02], atol=1e-9)
+        assert np.linalg.norm(obj[1, :2] - _boxes(0, 2)[1, :2]) > 1e-6  # afresh
+    finally:
+        env.close()

@@ -241,3 +241,27 @@ def test_reward_terms_are_named_and_sum_to_the_reward():
         np.testing.assert_allclose(sum(terms.values()), task.reward(s, a, a_previous), rtol=0, atol=1e-12)
         for name in ("velocity", "smoothness", "neutral", "limit"):
             assert np.all(terms[name] <= 0), name  # penalties enter with their sign
+
+
+def test_chained_boxes_start_where_they_stopped_unless_the_rule_starts_them_afresh():
+    """Push.next_objects, the chaining rule of evaluation (and of training with task.chain_episodes):
+    a box that moved and stayed in the goal area (+ margin) starts there; one that did not move, left
+    the area, fell off the table or has no position yet starts afresh."""
+    push = _push()
+    push.area_margin = 0.1
+    start = np.tile([0.5, 0.0, 0.03], (5, 1))
+    end = np.array(
+        [
+            [0.62, 0.1, 0.01],  # moved, inside: kept (at the box's resting height)
+            [0.5, 0.005, 0.03],  # moved 5 mm < 1 cm
+            [0.85, 0.0, 0.03],  # 15 cm beyond the goal area's x = 0.7
+            [0.62, 0.1, 0.03],  # fell off the table
+            [np.nan, np.nan, np.nan],  # a world whose physics blew up
+        ]
+    )
+    lost = np.array([False, False, False, True, False])
+    fresh = push.sample_object(np.random.default_rng(3), 5)
+    objects = push.next_objects(np.random.default_rng(3), start, end, lost)
+    np.testing.assert_allclose(objects[0], [0.62, 0.1, 0.03])
+    np.testing.assert_allclose(objects[1:], fresh[1:])
+    assert push.next_objects(np.random.default_rng(3), start, end + [0.05, 0, 0], lost)[2].tolist() == fresh[2].tolist()
