@@ -7,8 +7,8 @@ goal_low: [0.35, -0.25, 0.03]    # m, goal area on the table (z: the box's centr
 goal_high: [0.7, 0.25, 0.03]
 eval_grid: [3, 3, 1]        # unused by push (its evaluation samples goals and chains episodes)
 eval_episodes: 108          # eval.episodes: 4 chained episodes in each of eval.n_envs = 27 worlds (with 27, none chained)
-object_low: [0.35, -0.25]   # m, object start area (x, y): the goal area, where chained episodes start (the paper's
-object_high: [0.7, 0.25]    # "area it was trained to operate in"); 0.4-0.6 x -0.15-0.15 before (docs/learning.md)
+object_low: [0.4, -0.15]    # m, object start area (x, y); starting boxes anywhere in the goal area instead learned
+object_high: [0.6, 0.15]    # worse (jv 15%, cp 57% in eval_sim at 6M; docs/learning.md, push item 11)
 object_half_size: 0.03      # m, half the box's edge (the scene's box)
 min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area

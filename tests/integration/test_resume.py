@@ -108,12 +108,7 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
 #: Task defaults changed since d327619, set back to its values: the goldens are that commit's configs.
 D327619_VALUES = {
     "reach": ["task.ppo.normalize_reward=false"],
-    "push": [
-        "task.ppo.normalize_reward=false",
-        "task.ppo.minibatches=4",
-        "task.object_low=[0.4,-0.15]",
-        "task.object_high=[0.6,0.15]",
-    ],
+    "push": ["task.ppo.normalize_reward=false", "task.ppo.minibatches=4"],
 }
 
 
