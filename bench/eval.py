@@ -8,7 +8,9 @@ The policy is a freshly initialised network of the paper's size: speed does not 
 worlds, eval.episodes episodes): eval_real on every draw of real.twin.seeds, and the gap stage (every
 distinct variant of pipeline/real/gap.py):
 
-    {"stage", "task", "action_space", "draws", "evaluations", "seconds"}
+    {"stage", "task", "action_space", "draws", "episodes", "evaluations", "seconds"}
+
+(episodes: eval.episodes of each evaluation; rows without it were measured at 27)
 
     python bench/eval.py              # sim and twin, both tasks, jv, jp, jt, cv, cp
     python bench/eval.py --quick      # twin, reach, jv
@@ -78,7 +80,7 @@ def measure_stages(task: str, space: str) -> list[dict]:
     start = time.perf_counter()
     _, result = gap.measure(cfg, policy)
     budget = time.perf_counter() - start
-    common = {"task": task, "action_space": space, "draws": len(draws)}
+    common = {"task": task, "action_space": space, "draws": len(draws), "episodes": int(cfg.eval.episodes)}
     return [
         {"stage": "eval_real", **common, "evaluations": len(draws), "seconds": round(real, 1)},
         {"stage": "gap", **common, "evaluations": result["evaluations"], "seconds": round(budget, 1)},

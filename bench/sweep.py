@@ -12,7 +12,7 @@ and an extrapolation line for the paper's sweep (13 x 2 x 5 runs) from the measu
 today's defaults (docs/bench/learning.jsonl, rows whose setup id is the pair's current one), each
 pair's median training time x 5 seeds (a pair not measured yet: its task's median, named in
 `unmeasured`), plus the twin stages the study adds per pair (docs/bench/eval_stages.jsonl: eval_real
-for real.select_top_k seeds, the gap stage for real.gap_top_k), two runs at a time when the rows were
+for real.select_top_k seeds, the gap stage for real.gap_top_k, scaled to today's eval.episodes), two runs at a time when the rows were
 measured at one thread each (2 cores):
 
     {"sweep", "runs", "wall_s", "per_run_s", "jobs", "train_s_median", "unmeasured"}
@@ -79,8 +79,16 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
         unmeasured += [f"{task}/{s}" for s in ACTION_SPACE_NAMES if s not in per_space]
         train = sum(per_space.get(s, medians[task]) for s in ACTION_SPACE_NAMES) * seeds
 
+        episodes = load_config([f"task={task}"]).eval.episodes
+
         def stage_s(name: str) -> float:
-            times = [r["seconds"] for r in stages if r["stage"] == name and r["task"] == task]
+            # Both stages run whole evaluations: their time scales with the episodes of one (rows
+            # without `episodes` were measured at 27, eval.episodes' value before it was per task).
+            times = [
+                r["seconds"] * episodes / r.get("episodes", 27)
+                for r in stages
+                if r["stage"] == name and r["task"] == task
+            ]
             return statistics.fmean(times) if times else 0.0
 
         twin = len(ACTION_SPACE_NAMES) * (real.select_top_k * stage_s("eval_real") + real.gap_top_k * stage_s("gap"))
