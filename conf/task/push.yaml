@@ -13,6 +13,7 @@ object_half_size: 0.03      # m, half the box's edge (the scene's box)
 min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
 chain_episodes: false       # training: each box starts where its last episode left it, by the evaluation's rule
+                            # (on: cp 31% in eval_sim at 6M, against 54% off; docs/learning.md, push item 11)
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv ended 85% of
                              # the eval_sim episodes within 5 cm at 6M, 22% at 3M (docs/learning.md)
 network: [1024, 1024, 512, 256, 128]   # the paper's push MLP
