@@ -8,13 +8,15 @@ bit-identical; tests/unit/test_single_world.py holds each equal to its counterpa
 
 from __future__ import annotations
 
+import math
 from itertools import repeat
 from operator import le, lt, sub, truediv
 
 import numpy as np
 
 from pipeline import metrics
-from pipeline.robot.limits import CONSTRAINTS, JOINT
+from pipeline.envs import rewards
+from pipeline.robot.limits import CONSTRAINTS, JOINT, Q_DEFAULT
 
 # A flag as the batched function gives it for one world, (1,) bool; one read-only array per value, shared
 # by every step (building six a step costs more than the checks).
@@ -101,3 +103,80 @@ class ConstraintFlags:
             "dtau_max": self.dtau_max * t,
         }
         return self._bounds[t]
+
+
+class RewardTerms:
+    """Task.reward_terms of reach and push for one world: the arithmetic on Python floats, the reductions
+    by the batched path's own numpy calls (rewards._squared_norm's einsum, np.exp), whose order of
+    summation depends on numpy's SIMD build; push's approach distance by the batched functions
+    themselves. Any other task, or more than one world, is the task's own."""
+
+    def __init__(self, task):
+        self.task = task
+        self._terms = {"reach": self._reach, "push": self._push}.get(task.name)
+        self.q_default = Q_DEFAULT[None]
+        self.q_min, self.q_max = np.asarray(JOINT.q_min, float).tolist(), np.asarray(JOINT.q_max, float).tolist()
+
+    def __call__(self, s, a, a_previous) -> dict[str, np.ndarray]:
+        if self._terms is None or type(s.q) is not np.ndarray or s.q.shape != (1, 7) or a.shape[0] != 1:
+            return self.task.reward_terms(s, a, a_previous)
+        terms = self._terms(s, a, a_previous)
+        values = np.array(list(terms.values()))[:, None]  # one array, a (1,) view of it per term
+        return dict(zip(terms, values))
+
+    def _reach(self, s, a, a_previous) -> dict[str, float]:
+        k, d = self.task.scales, self.task.task_distance(s).item()
+        dq2 = _squared_norm(s.dq)
+        return {
+            "distance": _distance_reward(d, k.distance, k.length_scale),
+            "exact": _exact_reward(d, dq2, k.exact_epsilon, k.exact),
+        } | self._penalties(s, a, a_previous, dq2)
+
+    def _push(self, s, a, a_previous) -> dict[str, float]:
+        k = self.task.scales
+        reach = rewards.distance(s.ee, rewards.approach_point(s.obj, s.goal, k.push_approach_offset)).item()
+        dq2 = _squared_norm(s.dq)
+        return (
+            {
+                "distance": _distance_reward(reach, k.distance, k.length_scale),
+                "exact": _exact_reward(reach, dq2, k.exact_epsilon, k.exact),
+                "push": _distance_reward(self.task.task_distance(s).item(), k.push, k.push_length_scale),
+            }
+            | self._penalties(s, a, a_previous, dq2)
+            | {"collision": -(k.collision * (s.ee[0, 2].item() < k.collision_height))}
+        )
+
+    def _penalties(self, s, a, a_previous, dq2: float) -> dict[str, float]:
+        """Task._penalties: velocity, smoothness, neutral and limit (rewards.py's formulas)."""
+        k = self.task.scales
+        # limit_penalty: exp(-30 (q - q_lim)^2) for both limits in one np.exp call, summed over the joints
+        # in numpy's order for 7 values (the first, then each next one).
+        q = s.q[0].tolist()
+        arguments = [-30.0 * ((x - low) * (x - low)) for x, low in zip(q, self.q_min)]
+        arguments += [-30.0 * ((x - high) * (x - high)) for x, high in zip(q, self.q_max)]
+        exps = np.exp(arguments).tolist()
+        n = len(q)
+        limit = exps[0] + exps[n]
+        for low, high in zip(exps[1:n], exps[n + 1 :]):
+            limit += low + high
+        return {
+            "velocity": -(k.velocity * dq2),
+            "smoothness": -(k.smoothness * math.sqrt(_squared_norm(a - a_previous))),
+            "neutral": -(k.neutral * math.sqrt(_squared_norm(self.q_default - s.q))),
+            "limit": -(k.limit * limit),
+        }
+
+
+def _squared_norm(x: np.ndarray) -> float:
+    return rewards._squared_norm(x).item()
+
+
+def _distance_reward(d: float, scale: float, length_scale: float) -> float:
+    """rewards.distance_reward on a float (numpy's x ** 2 is x * x)."""
+    x = d / length_scale
+    return scale / (1.0 + x * x)
+
+
+def _exact_reward(d: float, dq2: float, epsilon: float, scale: float) -> float:
+    """rewards.exact_reward on floats, |dq|^2 given."""
+    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * dq2))

@@ -87,6 +87,9 @@ class PandaVecEnv:
         # The constraint flags' function (metrics.constraint_violations' signature and results); the
         # single Gymnasium env sets envs/single.py's, the same flags at a fraction of the cost for N = 1.
         self.constraint_violations = metrics.constraint_violations
+        # The reward terms' function (Task.reward_terms' signature and results); the single env sets
+        # envs/single.py's RewardTerms, which computes them for one world on Python floats.
+        self.reward_terms = task.reward_terms
         self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
@@ -153,7 +156,7 @@ class PandaVecEnv:
         ticks, unstable = self.backend.step(command)
         next_fb = self._feedback()
         world = self._world(next_fb)
-        reward_terms = self.task.reward_terms(world, action, self.previous_action)
+        reward_terms = self.reward_terms(world, action, self.previous_action)
         reward = sum(reward_terms.values())
         success = self.task.success(world)
         distance = self.task.task_distance(world)  # success's (computed once), before a reset moves a goal

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from pipeline.compose import load_config
 from pipeline.config import Config
-from pipeline.envs.single import ConstraintFlags
+from pipeline.envs.single import ConstraintFlags, RewardTerms
 from pipeline.envs.tasks import WorldState
 from pipeline.envs.vec_env import OBSERVATION_BOUND, PandaVecEnv
 from pipeline.robot.limits import CONSTRAINTS
@@ -128,7 +128,9 @@ class PandaEnv(gym.Env):
     ):
         self.config = config if config is not None else env_config(task, action_space, dr, seed, overrides, single=True)
         self.vec = make_vec_env(self.config, 1, backend, constraints)
-        self.vec.constraint_violations = ConstraintFlags()  # bit-identical to metrics' for one world, faster
+        # Bit-identical to the batched functions for one world, faster (tests/unit/test_single_world.py).
+        self.vec.constraint_violations = ConstraintFlags()
+        self.vec.reward_terms = RewardTerms(self.vec.task)
         self.observation_space, self.action_space = _spaces(self.vec)
         self._dim = self.vec.action_space.dim
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pipeline import metrics
-from pipeline.envs.single import ConstraintFlags
+from pipeline.envs.single import ConstraintFlags, RewardTerms
+from pipeline.envs.tasks import WorldState
 from pipeline.robot.kinematics import PandaKinematics
 from pipeline.robot.limits import CONSTRAINTS, JOINT
 from pipeline.robot.model import load_scene
@@ -84,6 +85,59 @@ def test_constraint_flags_of_several_worlds_are_metrics_own():
     flags, history = ConstraintFlags()(q, dq, tau, 1 / 120)
     reference, _ = metrics.constraint_violations(q, dq, tau, 1 / 120)
     assert all(np.array_equal(flags[k], reference[k]) for k in CONSTRAINTS) and history["dq"].shape == (3, 2, 7)
+
+
+def _states(rng, task, n: int):
+    """n one-world states and actions: typical ones, a few at the joint limits, the goal or box reached
+    (the exact term on), the hand low (collision), a box on its goal, and non-finite values."""
+    for i in range(n):
+        q = rng.uniform(JOINT.q_min, JOINT.q_max, (1, 7))
+        dq = rng.uniform(-2, 2, (1, 7)) * rng.choice([1.0, 1e-3, 0.0])
+        ee = rng.uniform([0.2, -0.4, 0.0], [0.8, 0.4, 0.6], (1, 3))
+        goal = rng.uniform([0.3, -0.3, 0.025], [0.7, 0.3, 0.3], (1, 3))
+        obj = rng.uniform([0.3, -0.3, 0.025], [0.7, 0.3, 0.03], (1, 3)) if task.has_object else None
+        if i % 5 == 1:
+            q[0, i % 7] = (JOINT.q_min if i % 2 else JOINT.q_max)[i % 7]
+        if i % 4 == 2:  # within reach of the goal (reach) or of the box's approach point (push)
+            ee = goal + rng.normal(0, 0.01, (1, 3)) if obj is None else obj + rng.normal(0, 0.01, (1, 3))
+        if obj is not None and i % 9 == 3:
+            obj = goal.copy()  # on its goal: the approach direction's norm is 0
+        if i % 31 == 7:
+            (dq if i % 2 else q)[0, i % 7] = [np.nan, np.inf, -np.inf][i % 3]
+        a, a_previous = rng.uniform(-1, 1, (2, 1, 7)) * rng.choice([1.0, 0.0])
+        quat = None if obj is None else np.array([[1.0, 0.0, 0.0, 0.0]])
+        yield WorldState(q, dq, ee, goal, obj, quat), a, a_previous
+
+
+@pytest.mark.parametrize("task_name", ["reach", "push"])
+def test_single_world_reward_terms_are_the_tasks_bit_for_bit(task_name):
+    from pipeline.compose import load_config
+    from pipeline.envs.factory import make_task
+
+    task = make_task(load_config([f"task={task_name}"]))
+    fast, rng = RewardTerms(task), np.random.default_rng(1)
+    exact_on = 0
+    for state, a, a_previous in _states(rng, task, 3000):
+        terms = fast(state, a, a_previous)
+        expected = task.reward_terms(WorldState(state.q, state.dq, state.ee, state.goal, state.obj), a, a_previous)
+        assert list(terms) == list(expected) == list(task.reward_names)
+        for name, value in expected.items():
+            assert terms[name].shape == (1,) and terms[name].dtype == np.float64
+            np.testing.assert_array_equal(terms[name], value, err_msg=name)
+            assert np.signbit(terms[name]) == np.signbit(value), name
+        np.testing.assert_array_equal(sum(terms.values()), sum(expected.values()))
+        exact_on += bool(expected["exact"][0] > 0)
+    assert exact_on > 100  # the exact term seen on as well as off
+    several = WorldState(
+        *(
+            np.repeat(x, 2, axis=0) if x is not None else None
+            for x in (state.q, state.dq, state.ee, state.goal, state.obj, state.obj_quat)
+        )
+    )
+    np.testing.assert_array_equal(
+        fast(several, np.repeat(a, 2, 0), np.repeat(a_previous, 2, 0))["limit"],
+        task.reward_terms(several, np.repeat(a, 2, 0), np.repeat(a_previous, 2, 0))["limit"],
+    )
 
 
 @pytest.mark.parametrize("task", ["reach", "push"])
