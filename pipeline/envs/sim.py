@@ -7,6 +7,7 @@ push randomise each box's friction and mass without a model per world.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -111,14 +112,23 @@ class SimBackend:
         records = self._rollout(n_ticks, control)
         q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
         sensors = records["sensordata"]
-        # Not finite, or a joint faster than max_joint_speed (NaN fails "<=" as it fails isfinite). Array
-        # methods, not np.all: their Python layer costs more than the test for a single world.
-        stable = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
-        stable &= (np.abs(self.qvel[:, :N_JOINTS]) <= self.max_joint_speed).all(axis=1)
-        unstable = ~stable
+        unstable = self._unstable()
         self.applied_tau = sensors[:, -1, :N_JOINTS].copy()
         self.controller_tau = sensors[:, -1, N_JOINTS : 2 * N_JOINTS].copy()
         return Ticks(q.copy(), dq.copy(), sensors[:, :, :N_JOINTS].copy(), q_d, self.dt), unstable
+
+    def _unstable(self) -> np.ndarray:
+        """The worlds whose state is not finite, or with a joint faster than max_joint_speed (NaN fails
+        "<=" as it fails isfinite), (N,) bool. One world's on Python floats: numpy's cost per call is
+        most of the test's time there (tests/unit/test_single_world.py holds both equal)."""
+        if self.n_worlds == 1:
+            qvel = self.qvel[0].tolist()
+            stable = all(map(math.isfinite, self.qpos[0].tolist())) and all(map(math.isfinite, qvel))
+            return np.array([not (stable and all(abs(v) <= self.max_joint_speed for v in qvel[:N_JOINTS]))])
+        # Array methods, not np.all: their Python layer costs more than the test itself at small N.
+        stable = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        stable &= (np.abs(self.qvel[:, :N_JOINTS]) <= self.max_joint_speed).all(axis=1)
+        return ~stable
 
     def _rollout(self, n_ticks: int, control: np.ndarray) -> dict:
         """Batch.rollout of n_ticks substeps, recorded into the arrays of the first call of that length.

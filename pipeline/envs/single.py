@@ -21,7 +21,9 @@ from pipeline.robot.limits import CONSTRAINTS, JOINT, Q_DEFAULT
 # A flag as the batched function gives it for one world, (1,) bool; one read-only array per value, shared
 # by every step (building six a step costs more than the checks).
 _FLAGS = (np.array([False]), np.array([True]))
-for _flag in _FLAGS:
+# The same for the history's tick count (0, 1 or 2: metrics counts up to the two a second difference needs).
+_TICKS = tuple(np.array([ticks], dtype=np.int64) for ticks in range(3))
+for _flag in _FLAGS + _TICKS:
     _flag.flags.writeable = False
 
 
@@ -42,6 +44,7 @@ class ConstraintFlags:
         self.tau_bound = (np.asarray(limits.tau_max) * metrics.TORQUE_LIMIT_FRACTION).tolist()
         self.n_joints = len(self.q_min)
         self._bounds: dict[int, dict] = {}
+        self._returned: dict | None = None  # the history the last call returned (see _history)
         if CONSTRAINTS != (
             "joint_position",
             "joint_velocity",
@@ -61,6 +64,8 @@ class ConstraintFlags:
         qs, dqs, taus = q.ravel().tolist(), dq.ravel().tolist(), tau.ravel().tolist()  # tick-major, 7 joints a tick
         if history is None:
             dq_ext, tau_ext, ticks = [0.0] * (2 * j) + dqs, [0.0] * j + taus, 0
+        elif history is self._returned:  # the last call's (read-only) history: its values are at hand as lists
+            dq_ext, tau_ext, ticks = self._dq_tail + dqs, self._tau_tail + taus, self._ticks
         else:
             dq_ext, tau_ext = history["dq"].ravel().tolist() + dqs, history["tau"].ravel().tolist() + taus
             ticks = int(history["ticks"][0])
@@ -84,12 +89,22 @@ class ConstraintFlags:
         flags.append(not all(map(lt, map(abs, taus), bound["tau"])))
         dtau = map(sub, tau_ext[j * (first + 1) :], tau_ext[j * first : j * t])
         flags.append(not all(map(le, map(abs, map(truediv, dtau, repeat(dt))), bound["dtau_max"])))
-        new_history = {
-            "dq": np.array(dq_ext[-2 * j :]).reshape(1, 2, j),
-            "tau": np.array(tau_ext[-j:]).reshape(1, 1, j),
-            "ticks": np.array([min(ticks + t, 2)], dtype=np.int64),
+        flags = {name: _FLAGS[flag] for name, flag in zip(CONSTRAINTS, flags)}  # CONSTRAINTS' order
+        return flags, self._history(dq_ext, tau_ext, ticks + t)
+
+    def _history(self, dq_ext: list, tau_ext: list, ticks: int) -> dict:
+        """metrics' history of this step (the last two ticks of dq, the last of tau, the ticks seen up to 2),
+        its arrays views of one read-only array; its values are kept as lists for the next call."""
+        j = self.n_joints
+        self._dq_tail, self._tau_tail, self._ticks = dq_ext[-2 * j :], tau_ext[-j:], min(ticks, 2)
+        values = np.array(self._dq_tail + self._tau_tail)
+        values.flags.writeable = False
+        self._returned = {
+            "dq": values[: 2 * j].reshape(1, 2, j),
+            "tau": values[2 * j :].reshape(1, 1, j),
+            "ticks": _TICKS[self._ticks],
         }
-        return {name: _FLAGS[flag] for name, flag in zip(CONSTRAINTS, flags)}, new_history  # CONSTRAINTS' order
+        return self._returned
 
     def _repeat_bounds(self, t: int) -> dict:
         """Each bound repeated for t ticks (flat lists as the ticks' values are)."""

@@ -188,7 +188,7 @@ class PandaVecEnv:
         done = self.steps >= self.episode_steps
         # A world that blew up ends its episode with the last finite observation and no reward, and is
         # reset at once so that no NaN ever reaches the policy or the learner.
-        unstable |= ~(np.abs(obs) < OBSERVATION_BOUND).all(axis=1) | ~np.isfinite(reward)  # NaN fails too
+        unstable |= ~((np.abs(obs) < OBSERVATION_BOUND).all(axis=1) & np.isfinite(reward))  # NaN fails too
         # A box off the table ends its episode in a terminal state (no success, no bootstrap), flagged in
         # the step it leaves; its world stays as it is until the caller resets it, as at a time limit.
         if self.table is None:  # no box to lose

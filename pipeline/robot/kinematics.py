@@ -83,10 +83,10 @@ class PandaKinematics:
     def __call__(self, q: np.ndarray) -> EndEffectorState:
         q = q if type(q) is np.ndarray and q.ndim == 2 else np.atleast_2d(q)
         n = q.shape[0]
+        if n == 1 and q.dtype == np.float64:
+            return self._single(np.cos(q[0]).tolist(), np.sin(q[0]).tolist())
         joint_major = np.ascontiguousarray(q.T)  # (7, N): one contiguous row per joint
         cos, sin = np.cos(joint_major), np.sin(joint_major)
-        if n == 1 and q.dtype == np.float64:
-            return self._single(cos[:, 0].tolist(), sin[:, 0].tolist())
         # Frames as columns (x, y, z axes and origin), each (3, N): the fixed transforms are constants,
         # so composing with one is a few scaled copies of columns (see _combine), and a joint's turn
         # about z mixes only the x and y columns.

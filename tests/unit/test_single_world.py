@@ -64,6 +64,8 @@ def test_single_world_constraint_flags_are_metrics_flags(t):
         if step % 53 == 7:
             tau[0, 0, 4] = np.inf
         fresh = np.array([step % 11 == 0])
+        if step % 7 == 3:  # a history the fast path did not return itself (a restored checkpoint's)
+            history_fast = {key: value.copy() for key, value in history_fast.items()}
         flags_fast, history_fast = fast(q, dq, tau, dt, history=history_fast, fresh=fresh if step % 3 else None)
         flags_ref, history_ref = metrics.constraint_violations(
             q, dq, tau, dt, history=history_ref, fresh=fresh if step % 3 else None
@@ -173,3 +175,29 @@ def test_the_backends_direct_batch_call_is_batch_rollout(task, tmp_path, monkeyp
         assert len(calls) == 1  # the public call once (it sizes the records), the C call ever after
     finally:
         direct.close(), public.close()
+
+
+@pytest.mark.parametrize("task", ["reach", "push"])
+def test_one_worlds_stability_check_is_the_batched_one(task, tmp_path, monkeypatch):
+    """SimBackend._unstable on Python floats for one world flags what the array test flags for N worlds."""
+    from pipeline.compose import load_config
+    from pipeline.envs.factory import make_sim_env
+
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config([f"task={task}", "action_space=jv"])
+    one, many = make_sim_env(cfg, 1, 0).backend, make_sim_env(cfg, 64, 0).backend
+    rng = np.random.default_rng(2)
+    try:
+        nq, nv = many.qpos.shape[1], many.qvel.shape[1]
+        many.qpos[:] = rng.uniform(-3, 3, (64, nq))
+        many.qvel[:] = rng.uniform(-1.2, 1.2, (64, nv)) * many.max_joint_speed
+        for i, value in enumerate([np.nan, np.inf, -np.inf] * 6):
+            (many.qpos if i % 2 else many.qvel)[i + 4, i % (nq if i % 2 else nv)] = value
+        expected = many._unstable()
+        assert 0 < expected.sum() < 64
+        for i in range(64):
+            one.qpos[:], one.qvel[:] = many.qpos[i], many.qvel[i]
+            flag = one._unstable()
+            assert flag.shape == (1,) and flag.dtype == bool and flag[0] == expected[i], i
+    finally:
+        one.close(), many.close()
