@@ -91,6 +91,9 @@ class PandaVecEnv:
         # The constraint flags' function (metrics.constraint_violations' signature and results); the
         # single Gymnasium env sets envs/single.py's, the same flags at a fraction of the cost for N = 1.
         self.constraint_violations = metrics.constraint_violations
+        # The reward terms' function (Task.reward_terms' signature and results); the single env sets
+        # envs/single.py's RewardTerms, which computes them for one world on Python floats.
+        self.reward_terms = task.reward_terms
         self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
@@ -168,7 +171,7 @@ class PandaVecEnv:
         ticks, unstable = self.backend.step(command)
         next_fb = self._feedback()
         world = self._world(next_fb)
-        reward_terms = self.task.reward_terms(world, action, self.previous_action)
+        reward_terms = self.reward_terms(world, action, self.previous_action)
         reward = sum(reward_terms.values())
         success = self.task.success(world)
         distance = self.task.task_distance(world)  # success's (computed once), before a reset moves a goal
@@ -200,7 +203,7 @@ class PandaVecEnv:
         done = self.steps >= self.episode_steps
         # A world that blew up ends its episode with the last finite observation and no reward, and is
         # reset at once so that no NaN ever reaches the policy or the learner.
-        unstable |= ~(np.abs(obs) < OBSERVATION_BOUND).all(axis=1) | ~np.isfinite(reward)  # NaN fails too
+        unstable |= ~((np.abs(obs) < OBSERVATION_BOUND).all(axis=1) & np.isfinite(reward))  # NaN fails too
         # A box off the table ends its episode in a terminal state (no success, no bootstrap), flagged in
         # the step it leaves; its world stays as it is until the caller resets it, as at a time limit.
         if self.table is None:  # no box to lose
