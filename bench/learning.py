@@ -3,7 +3,7 @@ simulation by the paper's protocol, and append one JSON line per run to docs/ben
 
     {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "eval_episodes", "frames_to_80", "seconds_to_80",
      "frames_to_95", "seconds_to_95", "curve", "curve_points", "frames", "seconds", "frames_per_s", "precision",
-     "threads", "overrides", "setup", "commit"}
+     "threads", "bf16_units", "overrides", "setup", "commit"}
 
 sr_sim is the eval_sim stage's success rate over eval_episodes episodes (reach: the 27-goal grid; push:
 chained episodes with the paper's reset rule, 4 in each of 27 worlds; rows before eval_episodes was
@@ -38,7 +38,7 @@ from pipeline.cli import run_stages
 from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
-from pipeline.rl.ppo import drop_added_later, legacy_action_space, resolve_precision
+from pipeline.rl.ppo import cpu_bf16_units, drop_added_later, legacy_action_space, resolve_precision
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "bench" / "learning.jsonl"
@@ -146,6 +146,7 @@ def measure(
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),
         "precision": resolve_precision(str(cfg.train.precision)),
         "threads": int(cfg.train.torch_threads),
+        "bf16_units": cpu_bf16_units(),  # the machine's native bf16 (amx_bf16, avx512_bf16): seconds differ by it
         "overrides": overrides,
         "setup": setup_id(cfg),
         "commit": code or commit(),

@@ -3,7 +3,7 @@ in fp32 and in bf16 autocast, on the training script's own loss. One JSON line p
 precision, minibatch size, optimizer, compile):
 
     {"task", "network", "precision", "minibatch", "optimizer", "compiled", "ms_per_update", "ms_optimizer",
-     "threads"}
+     "threads", "bf16_units"}
 
     python bench/ppo_update.py                          # reach and push, jv and jt networks, 2048
     python bench/ppo_update.py --tasks push --minibatch 2048 4096
@@ -29,7 +29,7 @@ from pipeline.compose import compose_config
 from pipeline.config import validate
 from pipeline.envs.factory import make_sim_env
 from pipeline.envs.torchrl_env import PandaTorchEnv
-from pipeline.rl.ppo import autocast, build_agent, cpu_has_fast_bf16, make_optimizer
+from pipeline.rl.ppo import autocast, build_agent, cpu_bf16_units, cpu_has_fast_bf16, make_optimizer
 
 
 def fake_batch(env: PandaTorchEnv, actor, critic, size: int) -> TensorDict:
@@ -83,6 +83,7 @@ def measure(
         "ms_per_update": round(1000 * statistics.median(times), 2),
         "ms_optimizer": round(1000 * statistics.median(adam_times), 2),  # of which Adam's step
         "threads": threads,
+        "bf16_units": cpu_bf16_units(),  # amx_bf16 and/or avx512_bf16: bf16's gain differs between them
     }
 
 

@@ -40,14 +40,24 @@ TRAIN_COLUMNS = [
 ]
 
 
-def cpu_has_fast_bf16() -> bool:
-    """Whether this CPU multiplies bf16 matrices natively (AMX or AVX512-BF16, read from Linux's
-    /proc/cpuinfo); elsewhere bf16 is emulated and slower than fp32."""
+#: The CPU flags (Linux's /proc/cpuinfo) of instructions that multiply bf16 matrices natively.
+BF16_UNITS = ("amx_bf16", "avx512_bf16")
+
+
+def cpu_bf16_units() -> str:
+    """This CPU's native bf16 instructions among BF16_UNITS, space-separated ("" where it has none or
+    /proc/cpuinfo cannot be read): benchmark rows record it, since bf16's gain differs between them."""
     try:
-        flags = Path("/proc/cpuinfo").read_text().split()
+        flags = set(Path("/proc/cpuinfo").read_text().split())
     except OSError:
-        return False
-    return "amx_bf16" in flags or "avx512_bf16" in flags
+        return ""
+    return " ".join(unit for unit in BF16_UNITS if unit in flags)
+
+
+def cpu_has_fast_bf16() -> bool:
+    """Whether this CPU multiplies bf16 matrices natively (AMX or AVX512-BF16); elsewhere bf16 is
+    emulated and slower than fp32."""
+    return bool(cpu_bf16_units())
 
 
 def resolve_precision(setting: str) -> str:

@@ -6,6 +6,7 @@ import pytest
 import torch
 from torch import nn
 
+from pipeline.rl import ppo
 from pipeline.rl.ppo import ReturnNormalizer, gradient_groups
 
 
@@ -44,3 +45,26 @@ def test_gradient_groups(per_network):
         assert groups[0][0] is actor.weight and groups[1][0] is critic.weight
     else:
         assert [len(g) for g in groups] == [4]
+
+
+@pytest.mark.parametrize(
+    ("flags", "units", "precision"),
+    [
+        ("fpu avx512f amx_bf16 avx512_bf16 amx_tile", "amx_bf16 avx512_bf16", "bf16"),  # Sapphire Rapids
+        ("fpu avx512f avx512_bf16", "avx512_bf16", "bf16"),  # Zen 4
+        ("fpu avx2 fma", "", "fp32"),
+    ],
+)
+def test_auto_precision_reads_the_cpus_bf16_units(monkeypatch, tmp_path, flags, units, precision):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text(f"processor\t: 0\nflags\t\t: {flags}\n")
+    monkeypatch.setattr(ppo, "Path", lambda _: cpuinfo)
+    assert ppo.cpu_bf16_units() == units
+    assert ppo.resolve_precision("auto") == precision
+    assert ppo.resolve_precision("fp32") == "fp32"
+
+
+def test_no_cpuinfo_means_no_bf16_units(monkeypatch, tmp_path):
+    monkeypatch.setattr(ppo, "Path", lambda _: tmp_path / "missing")
+    assert ppo.cpu_bf16_units() == ""
+    assert ppo.resolve_precision("auto") == "fp32"
