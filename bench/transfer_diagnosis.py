@@ -18,6 +18,7 @@ For one run folder (a trained policy; eval_sim.parquet for the simulation's side
   the safety layer's own output (the target the controller tracked) was at >= 0.9 of the limit.
 
     python bench/transfer_diagnosis.py /tmp/gap_runs/runs/reach/jv/seed0
+    python bench/transfer_diagnosis.py RUN_DIR --label "task.ppo.epochs=3" >> docs/bench/transfer_defaults.jsonl
 """
 
 from __future__ import annotations
@@ -174,12 +175,15 @@ def acceleration_per_joint(cfg, policy, params: TwinParams) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--label", default=None, help="added to every row as 'label' (say how the run was trained)")
     args = parser.parse_args()
     cfg = validate(OmegaConf.load(args.run_dir / "config.yaml"))
     policy = load_policy(cfg, args.run_dir)
     draws = TwinParams.draws(dict(cfg.real.twin))
     epsilon, hz, base = cfg.task.success_epsilon, cfg.sim.policy_hz, cfg.action_space.base
     run = {"task": cfg.task.name, "action_space": cfg.action_space.name, "seed": cfg.seed}
+    if args.label is not None:
+        run["label"] = args.label
     emit = lambda what, **values: print(json.dumps({"what": what, **run, **values}), flush=True)  # noqa: E731
     sim = args.run_dir / "eval_sim.parquet"
     if sim.exists():
