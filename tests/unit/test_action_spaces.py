@@ -798,10 +798,12 @@ def golden_targets(names) -> dict[str, np.ndarray]:
 
 
 def test_every_space_gives_the_targets_it_gave_before_the_registry():
-    """Bit for bit the targets and commands of the code before the registry (commit 3ef2d24, which
-    wrote the file with golden_targets)."""
+    """The targets and commands of the code before the registry (commit 3ef2d24, which wrote the file
+    with golden_targets): bit for bit on that machine; on another CPU, LAPACK's kernels round the
+    Cartesian spaces' pseudo-inverse differently (up to 2e-14 relative seen on an AMD EPYC against the
+    file), so the check allows rounding and nothing more."""
     expected = np.load(GOLDEN)
     actual = golden_targets(ACTION_SPACE_NAMES)
     assert sorted(actual) == sorted(expected.files)
     for key, value in actual.items():
-        np.testing.assert_array_equal(value, expected[key], err_msg=key)
+        np.testing.assert_allclose(value, expected[key], rtol=1e-12, atol=1e-12, err_msg=key)
