@@ -69,6 +69,7 @@ class SimConfig:
     joint_damping: float = MISSING
     n_threads: int = MISSING
     max_joint_speed: float = MISSING  # rad/s beyond which a world counts as unstable and is reset
+    safety: bool = MISSING  # the robot's safety layer on the training targets (envs/factory.py)
 
     def check(self) -> None:
         ratio = self.physics_hz / self.policy_hz if self.policy_hz > 0 else 0

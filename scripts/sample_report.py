@@ -1,7 +1,8 @@
-"""Build the report of a sample of the study into docs/sample/ (the README shows it).
+"""Build the report of a sample of the study into docs/ (the README shows it).
 
 python bench/sweep.py --root outputs/sample     # reach x 13 spaces x seed 0 (and a push run)
-python scripts/sample_report.py outputs/sample
+python scripts/sample_report.py outputs/sample                       # -> docs/sample
+python scripts/sample_report.py outputs/sample_safety sample_safety  # -> docs/sample_safety
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def main() -> None:
     sample = Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/sample")
-    out = ROOT / "docs" / "sample"
+    out = ROOT / "docs" / (sys.argv[2] if len(sys.argv) > 2 else "sample")
+    if not (sample / "runs").is_dir():
+        sys.exit(f"error: {sample}/runs is not a folder of runs (paths.root of the sample's runs)")
     if out.exists():
         shutil.rmtree(out)
     result = write_report([sample / "runs"], out)

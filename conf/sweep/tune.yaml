@@ -25,7 +25,7 @@ tune:
         task.ppo.init_log_std: interval(-1.5, -0.3)
         task.rewards.length_scale: interval(0.05, 0.3)
         task.rewards.velocity: tag(log, interval(1e-3, 2e-2))
-        task.rewards.smoothness: tag(log, interval(2e-3, 5e-2))
+        task.rewards.smoothness: tag(log, interval(2e-3, 0.5))  # 0.3-0.4 made jv transfer, not OI-dJV learn (docs/real_robot.md)
     push:
       spaces: [jv, cp, mi_delta_cp]   # the spaces item 2 of the learning issue measures over 3 seeds
       frames: 3_000_000               # half the default: jv ended 22% at 3M and 85% at 6M (docs/learning.md)

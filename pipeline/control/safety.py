@@ -239,6 +239,20 @@ class SafetyLayer:
         else:
             self._q_last = np.where(_row_mask(mask, self._q_last.shape[0]), q, self._q_last)
 
+    def state_dict(self) -> dict:
+        """The arrays the next call depends on (a training checkpoint's); the layer must have been reset."""
+        if self._q_last is None:
+            raise RuntimeError("reset the safety layer before saving its state")
+        f, r = self.filter, self.limiter
+        arrays = {"filter": f.state, "q": r.q, "dq": r.dq, "ddq": r.ddq, "q_ref": r.q_ref, "dq_ff": r.dq_ff}
+        return {name: value.copy() for name, value in arrays.items()} | {"q_last": self._q_last.copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        f, r = self.filter, self.limiter
+        f.state, self._q_last = np.array(state["filter"], dtype=np.float64), np.array(state["q_last"], dtype=np.float64)
+        r.q, r.dq, r.ddq = (np.array(state[k], dtype=np.float64) for k in ("q", "dq", "ddq"))
+        r.q_ref, r.dq_ff = (np.array(state[k], dtype=np.float64) for k in ("q_ref", "dq_ff"))
+
     def __call__(self, q_target) -> tuple[np.ndarray, np.ndarray]:
         if self._q_last is None:
             raise RuntimeError("reset the safety layer before the first call")

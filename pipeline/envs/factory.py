@@ -8,6 +8,7 @@ import numpy as np
 from pipeline.config import Config
 from pipeline.control.action_spaces import SPACES, ActionSpace
 from pipeline.control.jic import JointImpedance
+from pipeline.control.safety import SafetyLayer
 from pipeline.envs.sim import SimBackend
 from pipeline.envs.tasks import Push, Reach, Task
 from pipeline.envs.vec_env import ObjectRandomization, PandaVecEnv
@@ -47,6 +48,34 @@ def make_impedance(cfg: Config, action_space: ActionSpace) -> JointImpedance:
     return JointImpedance(np.asarray(cfg.controller.stiffness), np.asarray(cfg.controller.damping))
 
 
+def robot_safety(cfg: Config) -> dict:
+    """The safety layer's keys (enabled, low_pass, rate_limit, cutoff_hz, margin) of the robot that
+    eval_real drives: the twin's real.twin.safety, else a Franka's (the paper's, with real.franka.safety's)."""
+    if cfg.real.backend == "twin":
+        return dict(cfg.real.twin["safety"])
+    from pipeline.real.franka import FRANKA_SAFETY
+
+    return {**FRANKA_SAFETY, **dict(cfg.real.franka.safety)}
+
+
+def make_training_safety(cfg: Config, action_space: ActionSpace) -> SafetyLayer | None:
+    """sim.safety: the robot's safety layer on the training simulation's targets at its controller rate,
+    or None (off, as the paper trained, and always for torque control, which the layer never touches)."""
+    if not cfg.sim.safety or action_space.mode == "torque":
+        return None
+    k = robot_safety(cfg)
+    on = bool(k["enabled"]) and (bool(k["low_pass"]) or bool(k["rate_limit"]))
+    if not on:
+        return None
+    return SafetyLayer(
+        float(k["cutoff_hz"]),
+        1.0 / cfg.sim.physics_hz,
+        float(k["margin"]),
+        low_pass=bool(k["low_pass"]),
+        rate_limit=bool(k["rate_limit"]),
+    )
+
+
 def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomization | None:
     if cfg.task.name != "push" or not cfg.dr.enabled:
         return None
@@ -75,6 +104,7 @@ def make_sim_env(
         round(s.physics_hz / s.policy_hz),
         n_threads=s.n_threads,
         max_joint_speed=s.max_joint_speed,
+        safety=make_training_safety(cfg, action_space),
     )
     return PandaVecEnv(
         make_task(cfg),

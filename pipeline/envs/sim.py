@@ -16,6 +16,7 @@ from mujoco.batch import Batch
 
 from pipeline.control.action_spaces import JointCommand
 from pipeline.control.jic import JointImpedance
+from pipeline.control.safety import SafetyLayer
 from pipeline.control.targets import JointTargets
 from pipeline.robot.limits import N_JOINTS
 
@@ -61,6 +62,7 @@ class SimBackend:
         ticks_per_step: int,
         n_threads: int = 2,
         max_joint_speed: float = 20.0,
+        safety: SafetyLayer | None = None,
     ):
         self.n_worlds, self.ticks_per_step, self.dt = n_worlds, ticks_per_step, model.opt.timestep
         self.impedance = impedance
@@ -74,6 +76,10 @@ class SimBackend:
         # writing that row is Batch.reset without its per-world cost (2 us a world).
         self._reset_row = self.state[0].copy()
         self.targets = JointTargets(n_worlds)
+        # sim.safety: the robot's filter and rate limiter between the targets and the controller (None: off)
+        self.safety = safety
+        if safety is not None:
+            safety.reset(np.zeros((n_worlds, N_JOINTS)))  # every world gets a state; episodes reset theirs
         self._records: dict[int, dict] = {}
         self._record_lists: dict[int, list] = {}  # the same arrays as Batch's C call takes them
         self.applied_tau = np.zeros((n_worlds, N_JOINTS))
@@ -102,12 +108,17 @@ class SimBackend:
         self.applied_tau[mask] = 0.0
         self.controller_tau[mask] = 0.0
         self.targets.reset(self.qpos[:, :N_JOINTS], mask)
+        if self.safety is not None:
+            self.safety.reset(self.qpos[:, :N_JOINTS], mask)
 
     def step(self, command: JointCommand, n_ticks: int | None = None) -> tuple[Ticks, np.ndarray]:
         """Run one policy step of n_ticks controller ticks (default: ticks_per_step); returns the tick
         trajectory and a mask of worlds that went unstable."""
         n_ticks = n_ticks or self.ticks_per_step
         q_d, dq_d, tau_ff = self.targets.ticks(command, n_ticks, self.dt)
+        if self.safety is not None:  # the targets alone feed the layer: it runs ahead of the rollout
+            for k in range(n_ticks):
+                q_d[:, k], dq_d[:, k] = self.safety(q_d[:, k])
         control = np.ascontiguousarray(self.impedance.actuator_ctrl(q_d, dq_d, tau_ff))
         records = self._rollout(n_ticks, control)
         q, dq = records["qpos"][:, :, :N_JOINTS], records["qvel"][:, :, :N_JOINTS]
@@ -158,6 +169,8 @@ class SimBackend:
             "applied_tau": self.applied_tau.copy(),
             "controller_tau": self.controller_tau.copy(),
         }
+        if self.safety is not None:
+            state["safety"] = self.safety.state_dict()
         for field in PER_WORLD_FIELDS:  # randomised box parameters are part of the worlds' state
             values = self.batch.expanded(field)
             if values is not None:
@@ -173,6 +186,8 @@ class SimBackend:
         self.state[:] = state["state"]
         self.targets.q_d[:] = state["q_d"]
         self.applied_tau[:], self.controller_tau[:] = state["applied_tau"], state["controller_tau"]
+        if self.safety is not None:
+            self.safety.load_state_dict(state["safety"])
         restored = [field for field in PER_WORLD_FIELDS if field in state]
         for field in restored:
             self.per_world(field)[:] = state[field]

@@ -94,6 +94,7 @@ ADDED_LATER = {
     ("task", "ppo", "normalize_reward"): False,
     ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
     ("task", "chain_episodes"): False,
+    ("sim", "safety"): False,
 }
 
 

@@ -13,7 +13,7 @@ from torchrl.envs.utils import check_env_specs
 
 from pipeline.compose import load_config
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
-from pipeline.envs.factory import make_sim_env
+from pipeline.envs.factory import make_sim_env, make_training_safety
 from pipeline.envs.tasks import WorldState
 from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.robot.limits import N_JOINTS
@@ -428,3 +428,36 @@ def test_a_checkpoint_of_other_worlds_is_refused_by_name():
             reach.backend.load_state_dict(push.backend.state_dict())
     finally:
         reach.close(), push.close()
+
+
+def _targets_the_controller_tracks(overrides: list[str], steps: int = 30) -> tuple[np.ndarray, float]:
+    """q_d (N, ticks, 7) of 4 jv worlds under actions that flip sign every step, and the controller's dt."""
+    env = make_sim_env(load_config(["action_space=jv", *overrides]), 4, seed=0)
+    env.reset()
+    ticks, step = [], env.backend.step
+    env.backend.step = lambda command, n_ticks=None: ticks.append(step(command, n_ticks)) or ticks[-1]
+    for i in range(steps):
+        env.step(np.full((4, N_JOINTS), (-1.0) ** i))
+    return np.concatenate([t.q_d for t, _ in ticks], axis=1), ticks[0][0].dt
+
+
+def test_sim_safety_puts_the_robots_rate_limiter_between_the_targets_and_the_controller():
+    """sim.safety=true: the targets the controller tracks keep Franka's acceleration limits even under
+    actions that flip sign every step, which break them by far without the layer."""
+    from pipeline.robot.limits import JOINT
+
+    for overrides, within in (([], False), (["sim.safety=true"], True)):
+        q_d, dt = _targets_the_controller_tracks(overrides)
+        worst = (np.abs(np.diff(q_d, 2, axis=1)) / dt**2 / JOINT.ddq_max).max()
+        assert (worst <= 1 + 1e-6) == within, f"{overrides}: {worst:.2f} x ddq_max"
+
+
+def test_sim_safety_is_the_robots_layer_and_never_touches_torque_control():
+    cfg = load_config(["sim.safety=true", "real.twin.safety.rate_limit=false"])
+    from pipeline.envs.factory import make_action_space
+
+    layer = make_training_safety(cfg, make_action_space(cfg))
+    assert layer is not None and layer.low_pass and not layer.rate_limit and layer.dt == 1 / cfg.sim.physics_hz
+    torque = load_config(["sim.safety=true", "action_space=jt"])
+    assert make_training_safety(torque, make_action_space(torque)) is None
+    assert make_training_safety(load_config([]), make_action_space(load_config([]))) is None  # off by default

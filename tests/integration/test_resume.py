@@ -44,8 +44,8 @@ def _rows(csv) -> int:
 
 @pytest.mark.parametrize(
     "options",
-    [[], ["task.ppo.normalize_reward=true", "task.ppo.clip_grad_per_network=true"]],
-    ids=["defaults", "normalized-rewards"],
+    [[], ["task.ppo.normalize_reward=true", "task.ppo.clip_grad_per_network=true"], ["sim.safety=true"]],
+    ids=["defaults", "normalized-rewards", "safety-layer"],
 )
 def test_killed_training_resumes_exactly(tmp_path, options):
     args = ARGS + options

@@ -696,3 +696,20 @@ def test_each_stage_can_be_switched_off_alone():
         np.testing.assert_allclose(dq, (filtered - last) / dt, rtol=1e-12)
         last = filtered
         np.testing.assert_array_equal(limiter_only(target)[0], alone_limiter(target)[0])
+
+
+def test_a_saved_and_loaded_layer_continues_exactly():
+    """state_dict/load_state_dict (a training checkpoint with sim.safety): a fresh layer loaded mid-way
+    gives the same outputs as the layer that ran on."""
+    rng = np.random.default_rng(3)
+    q0 = np.repeat(Q_DEFAULT[None], 3, axis=0)
+    targets = q0 + np.cumsum(rng.uniform(-0.02, 0.02, (80, 3, 7)), axis=0)
+    layer, fresh = SafetyLayer(dt=1 / 120), SafetyLayer(dt=1 / 120)
+    layer.reset(q0)
+    fresh.reset(q0 + 1.0)  # another state, all of it overwritten by the load
+    for q in targets[:40]:
+        layer(q)
+    fresh.load_state_dict(layer.state_dict())
+    for q in targets[40:]:
+        for a, b in zip(layer(q), fresh(q)):
+            np.testing.assert_array_equal(a, b)
