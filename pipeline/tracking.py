@@ -3,11 +3,14 @@
 The run id is kept in the run folder (`mlflow_run_id`), so a resumed or re-run stage logs into the
 same MLflow run. A multirun's parent run id reaches the jobs through PIPELINE_MLFLOW_PARENT_RUN
 (set by pipeline.callbacks.MlflowSweepCallback). SQLite is shared by parallel jobs: every call is
-retried when the database is momentarily locked.
+retried when the database is momentarily locked, and the first access, which creates the tables of a
+fresh database, is made by one job at a time.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import logging
 import os
 import random
@@ -49,11 +52,27 @@ def run_name(cfg: Config) -> str:
     return f"{cfg.task.name}/{cfg.action_space.name}/seed{cfg.seed}"
 
 
+@contextlib.contextmanager
+def _one_job_at_a_time(uri: str):
+    """A lock file beside a SQLite database: two jobs that open a fresh one at once would both create
+    its tables, and the second would fail ("duplicate column name"). Other stores need no lock."""
+    if not uri.startswith("sqlite:///"):
+        yield
+        return
+    with open(f"{uri.removeprefix('sqlite:///')}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def ensure_experiment(uri: str, name: str) -> str:
     import mlflow
 
     mlflow.set_tracking_uri(uri)
-    experiment = retry(mlflow.get_experiment_by_name, name)
+    with _one_job_at_a_time(uri):
+        experiment = retry(mlflow.get_experiment_by_name, name)
     if experiment is not None:
         return experiment.experiment_id
     try:

@@ -157,3 +157,24 @@ def test_failed_job_is_marked_failed_and_others_finish(sweep, tmp_path):
         in summary
     )
     assert f"mlflow ui --backend-store-uri {uri}" in summary, summary
+
+
+def _open_store(uri: str, barrier) -> str:
+    from pipeline.tracking import ensure_experiment
+
+    barrier.wait()  # every job opens the fresh database at the same moment
+    return ensure_experiment(uri, "together")
+
+
+def test_jobs_that_open_a_fresh_sqlite_store_at_once_all_get_the_experiment(tmp_path):
+    """Two pipelines started together in one folder both create the tables of its new mlflow.db; without
+    the lock in pipeline.tracking one of them failed with 'duplicate column name'."""
+    import multiprocessing
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    context = multiprocessing.get_context("fork")  # mlflow is imported already: the jobs start at once
+    with context.Manager() as manager:
+        barrier = manager.Barrier(2)
+        with context.Pool(2) as pool:
+            ids = pool.starmap(_open_store, [(uri, barrier)] * 2)
+    assert len(set(ids)) == 1
