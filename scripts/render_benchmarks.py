@@ -123,7 +123,7 @@ def learning_table(df: pd.DataFrame) -> str:
     rows = []
     for (task, space), runs in df[df["defaults"]].groupby(["task", "action_space"], sort=False):
         key = "setup" if "setup" in runs and pd.notna(runs["setup"].iloc[-1]) else "commit"
-        newest = runs[runs[key] == runs[key].iloc[-1]]
+        newest = runs[runs[key] == runs[key].iloc[-1]].drop_duplicates("seed", keep="last")  # a seed rerun: its newest
         ref = paper.loc[(task, space)] if (task, space) in paper.index else None
         rows.append(
             {
@@ -182,7 +182,7 @@ def readme_learning_table(df: pd.DataFrame) -> str:
         for task in ("reach", "push"):
             runs = current[(current["task"] == task) & (current["action_space"] == space)]
             if "setup" in runs:
-                runs = runs[runs["setup"] == current_setup(task, space)]
+                runs = runs[runs["setup"] == current_setup(task, space)].drop_duplicates("seed", keep="last")
             else:
                 runs = runs.iloc[0:0]
             sr = 100 * runs["sr_sim"]
