@@ -43,3 +43,12 @@ def test_the_trajectory_doc_is_current():
     assert (ROOT / "docs" / "trajectories.md").read_text() == trajectory_doc.render(), (
         "docs/trajectories.md is stale: python scripts/trajectory_doc.py"
     )
+
+
+@pytest.mark.parametrize("sample", ["sample", "sample_safety"])
+def test_the_readmes_sample_tables_are_their_reports(sample):
+    """The README shows each sample's reach table as scripts/sample_report.py wrote it (docs/<sample>/)."""
+    report = (ROOT / "docs" / sample / "table.md").read_text()
+    start = report.index("| Action space", report.index("## Reaching"))
+    table = report[start : report.index("\n\n", start)]
+    assert table in (ROOT / "README.md").read_text(), f"README's table of docs/{sample}/ differs from its table.md"
