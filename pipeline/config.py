@@ -19,11 +19,11 @@ from omegaconf.errors import OmegaConfBaseException
 
 from pipeline.control.action_spaces import INTEGRATORS, SPACES, ActionSpaceConfig
 from pipeline.errors import ConfigError, one_line
+from pipeline.stages import ORDER as STAGES  # declared once, with the stages' files
 
 __all__ = ["Config", "ConfigError", "validate"]
 
 TASK_NAMES = ("reach", "push")
-STAGES = ("train", "eval_sim", "eval_real", "replay", "gap", "metrics")
 REAL_BACKENDS = ("twin", "log", "franka")
 FRANKA_REALTIME = ("enforce", "ignore")
 PRECISIONS = ("auto", "fp32", "bf16")
