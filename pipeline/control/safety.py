@@ -229,6 +229,20 @@ class SafetyLayer:
         self.limiter = JointRateLimiter(dt, margin=margin, mode=mode)
         self._q_last: np.ndarray | None = None
 
+    @classmethod
+    def from_keys(cls, keys: dict, dt: float, torque_mode: bool = False) -> SafetyLayer:
+        """The layer of a robot's safety keys (real.twin.safety's: enabled, low_pass, rate_limit,
+        cutoff_hz, margin) at dt; disabled where no stage is on, and always for torque control."""
+        low_pass, rate_limit = bool(keys["low_pass"]), bool(keys["rate_limit"])
+        return cls(
+            float(keys["cutoff_hz"]),
+            dt,
+            float(keys["margin"]),
+            enabled=bool(keys["enabled"]) and (low_pass or rate_limit) and not torque_mode,
+            low_pass=low_pass,
+            rate_limit=rate_limit,
+        )
+
     def reset(self, q, mask=None) -> None:
         """Start at rest at ``q``; with ``mask`` (N,) only in the worlds where it is True."""
         # Reset both stages even when disabled, so enabling later starts from a consistent state.

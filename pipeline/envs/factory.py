@@ -61,19 +61,10 @@ def robot_safety(cfg: Config) -> dict:
 def make_training_safety(cfg: Config, action_space: ActionSpace) -> SafetyLayer | None:
     """sim.safety: the robot's safety layer on the training simulation's targets at its controller rate,
     or None (off, as the paper trained, and always for torque control, which the layer never touches)."""
-    if not cfg.sim.safety or action_space.mode == "torque":
+    if not cfg.sim.safety:
         return None
-    k = robot_safety(cfg)
-    on = bool(k["enabled"]) and (bool(k["low_pass"]) or bool(k["rate_limit"]))
-    if not on:
-        return None
-    return SafetyLayer(
-        float(k["cutoff_hz"]),
-        1.0 / cfg.sim.physics_hz,
-        float(k["margin"]),
-        low_pass=bool(k["low_pass"]),
-        rate_limit=bool(k["rate_limit"]),
-    )
+    layer = SafetyLayer.from_keys(robot_safety(cfg), 1.0 / cfg.sim.physics_hz, action_space.mode == "torque")
+    return layer if layer.enabled else None
 
 
 def _object_randomization(cfg: Config, model: mujoco.MjModel) -> ObjectRandomization | None:

@@ -217,15 +217,7 @@ class FrankaBackend:
         self.kinematics, self.ask = kinematics, ask
         self.limits = Limits.from_config(franka)
         self.dt = 1.0 / CONTROL_HZ
-        on = bool(safety["enabled"]) and (bool(safety["low_pass"]) or bool(safety["rate_limit"])) and not torque_mode
-        self.safety = SafetyLayer(
-            float(safety["cutoff_hz"]),
-            self.dt,
-            float(safety["margin"]),
-            enabled=on,
-            low_pass=bool(safety["low_pass"]),
-            rate_limit=bool(safety["rate_limit"]),
-        )
+        self.safety = SafetyLayer.from_keys(safety, self.dt, torque_mode)
         self.targets = JointTargets(1)
         self.controller_tau = np.zeros((1, N_JOINTS))
         self._measured = (np.zeros((1, N_JOINTS)), np.zeros((1, N_JOINTS)))
@@ -431,7 +423,7 @@ class FrankaBackend:
 
 def make_franka_env(cfg, ask=input, robot=None):
     """The PandaVecEnv of cfg's task and action space on the physical robot of real.franka."""
-    from pipeline.envs.factory import make_action_space, make_impedance, make_task
+    from pipeline.envs.factory import make_action_space, make_impedance, make_task, robot_safety
     from pipeline.envs.vec_env import PandaVecEnv
     from pipeline.robot.model import JointDynamics, load_scene
 
@@ -446,7 +438,7 @@ def make_franka_env(cfg, ask=input, robot=None):
         make_impedance(cfg, action_space),
         cfg.sim.policy_hz,
         constraint_hz,
-        {**FRANKA_SAFETY, **dict(franka.safety)},
+        robot_safety(cfg),
         torque_mode=action_space.mode == "torque",
         kinematics=kinematics,
         ask=ask,

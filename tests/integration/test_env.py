@@ -13,10 +13,10 @@ from torchrl.envs.utils import check_env_specs
 
 from pipeline.compose import load_config
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
-from pipeline.envs.factory import make_sim_env, make_training_safety
+from pipeline.envs.factory import make_action_space, make_sim_env, make_training_safety
 from pipeline.envs.tasks import WorldState
 from pipeline.envs.torchrl_env import PandaTorchEnv
-from pipeline.robot.limits import N_JOINTS
+from pipeline.robot.limits import JOINT, N_JOINTS
 
 pytestmark = pytest.mark.integration
 
@@ -444,8 +444,6 @@ def _targets_the_controller_tracks(overrides: list[str], steps: int = 30) -> tup
 def test_sim_safety_puts_the_robots_rate_limiter_between_the_targets_and_the_controller():
     """sim.safety=true: the targets the controller tracks keep Franka's acceleration limits even under
     actions that flip sign every step, which break them by far without the layer."""
-    from pipeline.robot.limits import JOINT
-
     for overrides, within in (([], False), (["sim.safety=true"], True)):
         q_d, dt = _targets_the_controller_tracks(overrides)
         worst = (np.abs(np.diff(q_d, 2, axis=1)) / dt**2 / JOINT.ddq_max).max()
@@ -454,8 +452,6 @@ def test_sim_safety_puts_the_robots_rate_limiter_between_the_targets_and_the_con
 
 def test_sim_safety_is_the_robots_layer_and_never_touches_torque_control():
     cfg = load_config(["sim.safety=true", "real.twin.safety.rate_limit=false"])
-    from pipeline.envs.factory import make_action_space
-
     layer = make_training_safety(cfg, make_action_space(cfg))
     assert layer is not None and layer.low_pass and not layer.rate_limit and layer.dt == 1 / cfg.sim.physics_hz
     torque = load_config(["sim.safety=true", "action_space=jt"])
