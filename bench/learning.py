@@ -35,9 +35,10 @@ from omegaconf import OmegaConf
 
 from pipeline import metrics
 from pipeline.cli import run_stages
-from pipeline.compose import compose_config
+from pipeline.compose import compose_checked, compose_config
 from pipeline.config import validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
+from pipeline.errors import UserError, exit_with
 from pipeline.rl.ppo import cpu_bf16_units, drop_added_later, legacy_action_space, resolve_precision
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,7 +182,14 @@ def main() -> None:
     bad = [s for s in spaces if s not in ACTION_SPACE_NAMES]
     if bad:
         parser.error(f"unknown action spaces {bad}; valid: all, {', '.join(ACTION_SPACE_NAMES)}")
-    validate(compose_config([f"task={args.task}"] + args.overrides))  # bad overrides fail before any training
+    try:  # bad overrides fail in one line before any training, checked against each space (action_space.c is a delta space's)
+        for space in spaces:
+            try:
+                validate(compose_checked([f"task={args.task}", f"action_space={space}"] + args.overrides))
+            except UserError as error:
+                raise type(error)(f"with action_space={space}: {error}") from error
+    except UserError as error:
+        exit_with(error)
     code = commit()  # the pipeline was imported now: a commit made while the runs go on is not theirs
     with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:

@@ -127,3 +127,21 @@ def test_plot_learning_draws_the_committed_curves(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert "bf16" in result.stdout and out.stat().st_size > 10_000
+
+
+def test_learning_bench_checks_its_overrides_against_each_space_before_training(tmp_path):
+    """action_space.c exists for delta spaces only: asked for jv as well, the bench stops in one line
+    naming jv, before it trains or writes anything."""
+    import subprocess
+
+    out = tmp_path / "rows.jsonl"
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "learning.py"), "--spaces", "oi_delta_jv", "jv", "--out", str(out)]
+        + ["--", "action_space.c=1.0"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert done.returncode == 2 and not out.exists()
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert done.stderr.startswith("config error: with action_space=jv: action_space.c is not a config key")
