@@ -4,4 +4,4 @@ defaults:
   - _self_
 name: mi_delta_jv
 integrator: multi_step
-c: 0.5                      # = velocity_fraction: the target (or its rate) moves at most at the same fraction of Franka's limit of dv/dt as jv/cv/cp's velocities
+c: 1.0                      # the velocity target changes at most at Franka's acceleration limit, which its rate limiter enforces; at 0.5 the far corners ran out of time (docs/action_spaces.md)

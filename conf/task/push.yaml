@@ -14,9 +14,10 @@ min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
 chain_episodes: false       # training: each box starts where its last episode left it, by the evaluation's rule
                             # (on: cp 31% in eval_sim at 6M, against 54% off; docs/learning.md, push item 11)
-frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv ended 85% of
-                             # the eval_sim episodes within 5 cm at 6M, 22% at 3M (docs/learning.md)
-network: [1024, 1024, 512, 256, 128]   # the paper's push MLP
+frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
+                             # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12)
+network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,
+                            # cp 54% -> 67% (at 10M), a 6M run 2622 -> 590 s (docs/learning.md, push item 12)
 torque_extra_layers: [1024, 1024]
 rewards:
   distance: 1.0             # lambda_r, end effector to object

@@ -779,6 +779,8 @@ def test_log_map_near_pi():
 
 # The refactoring into the registry kept every space's numbers ------------------------------------------
 GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
+#: The file holds each space at its values of then: the delta-JV spaces' c was 0.5 (it is 1.0 since).
+GOLDEN_OVERRIDES = {"oi_delta_jv": ("action_space.c=0.5",), "mi_delta_jv": ("action_space.c=0.5",)}
 
 
 def golden_targets(names) -> dict[str, np.ndarray]:
@@ -786,7 +788,7 @@ def golden_targets(names) -> dict[str, np.ndarray]:
     out = {}
     for name in names:
         rng = np.random.default_rng(sum(map(ord, name)))
-        sp, n = space(name), 4
+        sp, n = space(name, *GOLDEN_OVERRIDES.get(name, ())), 4
         q = np.clip(Q_DEFAULT + rng.uniform(-0.3, 0.3, (n, 7)), JOINT.q_min, JOINT.q_max)
         sp.reset(Feedback(q, rng.uniform(-0.2, 0.2, (n, 7)), rng.uniform(-5, 5, (n, 7)), KIN(q)))
         for step in range(3):
