@@ -64,10 +64,23 @@ def table_metrics(table: pd.DataFrame | None, label: str, v_min, v_max) -> dict:
 def real_metrics(real: pd.DataFrame, replayed: pd.DataFrame | None, v_min, v_max) -> dict:
     """The real metrics of one draw: table_metrics and OTE against its replay."""
     out = table_metrics(real, "real", v_min, v_max)
-    if replayed is not None:
-        replayed = replayed[replayed["episode"].isin(real["episode"].unique())]
-    out["ote_rad"], out["ote_m"] = m.ote(real, replayed) if replayed is not None and len(replayed) else (None, None)
+    out["ote_rad"], out["ote_m"] = ote_against_replay(real, replayed)
     return out
+
+
+def ote_against_replay(real: pd.DataFrame, replayed: pd.DataFrame | None) -> tuple:
+    """OTE of the real episodes against their replay; (None, None) without one. A push episode ends
+    where its box leaves the table, on the robot and in the replay each at its own step: the replay's
+    steps after the real episode ended are dropped, and where the replay lost its box first, OTE
+    averages over the steps both have (a replay shorter for any other reason still fails)."""
+    if replayed is None:
+        return None, None
+    ends = replayed["episode"].map(real.groupby("episode")["step"].max())
+    replayed = replayed[ends.notna() & (replayed["step"] <= ends)]
+    if not len(replayed):
+        return None, None
+    lost = "object_lost" in replayed and bool(replayed["object_lost"].any())
+    return m.ote(real, replayed, allow_partial=lost)
 
 
 def _mean(values):
