@@ -17,7 +17,7 @@ chain_episodes: false       # training: each box starts where its last episode l
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
                              # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12)
 network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,
-                            # cp 54% -> 67% (at 10M), a 6M run 2622 -> 590 s (docs/learning.md, push item 12)
+                            # cp 54% -> 69%, a 6M run of jv 2622 -> 590 s (docs/learning.md, push item 12)
 torque_extra_layers: [1024, 1024]
 rewards:
   distance: 1.0             # lambda_r, end effector to object

@@ -45,10 +45,15 @@ def test_the_trajectory_doc_is_current():
     )
 
 
-@pytest.mark.parametrize("sample", ["sample", "sample_safety"])
-def test_the_readmes_sample_tables_are_their_reports(sample):
-    """The README shows each sample's reach table as scripts/sample_report.py wrote it (docs/<sample>/)."""
+@pytest.mark.parametrize(
+    ("sample", "section"), [("sample", "Reaching"), ("sample", "Pushing"), ("sample_safety", "Reaching")]
+)
+def test_the_readmes_sample_tables_are_their_reports(sample, section):
+    """The README shows the sample's tables as scripts/sample_report.py wrote them (docs/<sample>/)."""
     report = (ROOT / "docs" / sample / "table.md").read_text()
-    start = report.index("| Action space", report.index("## Reaching"))
-    table = report[start : report.index("\n\n", start)]
-    assert table in (ROOT / "README.md").read_text(), f"README's table of docs/{sample}/ differs from its table.md"
+    start = report.index("| Action space", report.index(f"## {section}"))
+    end = report.find("\n\n", start)
+    table = report[start : end if end >= 0 else None].rstrip("\n")
+    assert table in (ROOT / "README.md").read_text(), (
+        f"README's {section} table of docs/{sample}/ differs from its table.md"
+    )
