@@ -108,8 +108,10 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
 #: Task defaults changed since d327619, set back to its values: the goldens are that commit's configs.
 D327619_VALUES = {
     "reach": ["task.ppo.normalize_reward=false"],
-    "push": ["task.ppo.normalize_reward=false", "task.ppo.minibatches=4"],
+    "push": ["task.ppo.normalize_reward=false", "task.ppo.minibatches=4", "task.network=[1024,1024,512,256,128]"],
 }
+#: The same for the spaces' own values changed since.
+D327619_SPACE_VALUES = {"oi_delta_jv": ["action_space.c=0.5"], "mi_delta_jv": ["action_space.c=0.5"]}
 
 
 @pytest.mark.parametrize(
@@ -129,5 +131,6 @@ def test_checkpoints_from_before_the_registry_keep_their_fingerprint(space, task
     from pipeline.compose import load_config
     from pipeline.rl import ppo
 
-    cfg = load_config([f"action_space={space}", f"task={task}", "train.precision=fp32", *D327619_VALUES[task]])
+    overrides = [*D327619_VALUES[task], *D327619_SPACE_VALUES.get(space, [])]
+    cfg = load_config([f"action_space={space}", f"task={task}", "train.precision=fp32", *overrides])
     assert ppo.fingerprint(cfg) == expected
