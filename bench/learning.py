@@ -182,14 +182,11 @@ def main() -> None:
     bad = [s for s in spaces if s not in ACTION_SPACE_NAMES]
     if bad:
         parser.error(f"unknown action spaces {bad}; valid: all, {', '.join(ACTION_SPACE_NAMES)}")
-    try:  # bad overrides fail in one line before any training, checked against each space (action_space.c is a delta space's)
-        for space in spaces:
-            try:
-                validate(compose_checked([f"task={args.task}", f"action_space={space}"] + args.overrides))
-            except UserError as error:
-                raise type(error)(f"with action_space={space}: {error}") from error
-    except UserError as error:
-        exit_with(error)
+    for space in spaces:  # bad overrides fail in one line before any training, checked against each space
+        try:
+            validate(compose_checked([f"task={args.task}", f"action_space={space}"] + args.overrides))
+        except UserError as error:
+            exit_with(type(error)(f"with action_space={space}: {error}"))
     code = commit()  # the pipeline was imported now: a commit made while the runs go on is not theirs
     with tempfile.TemporaryDirectory() as tmp:
         for space in spaces:

@@ -70,17 +70,18 @@ def real_metrics(real: pd.DataFrame, replayed: pd.DataFrame | None, v_min, v_max
 
 def ote_against_replay(real: pd.DataFrame, replayed: pd.DataFrame | None) -> tuple:
     """OTE of the real episodes against their replay; (None, None) without one. A push episode ends
-    where its box leaves the table, on the robot and in the replay each at its own step: the replay's
-    steps after the real episode ended are dropped, and where the replay lost its box first, OTE
-    averages over the steps both have (a replay shorter for any other reason still fails)."""
+    where its box leaves the table, on the robot and in the replay each at its own step: each episode
+    is compared up to the first of the two ends, and a replay shorter for any other reason still fails."""
     if replayed is None:
         return None, None
-    ends = replayed["episode"].map(real.groupby("episode")["step"].max())
-    replayed = replayed[ends.notna() & (replayed["step"] <= ends)]
+    real_end = replayed["episode"].map(real.groupby("episode")["step"].max())
+    replayed = replayed[real_end.notna() & (replayed["step"] <= real_end)]
     if not len(replayed):
         return None, None
-    lost = "object_lost" in replayed and bool(replayed["object_lost"].any())
-    return m.ote(real, replayed, allow_partial=lost)
+    if "object_lost" in replayed:
+        lost_at = replayed[replayed["object_lost"].astype(bool)].groupby("episode")["step"].min()
+        real = real[~(real["step"] > real["episode"].map(lost_at))]  # NaN (box kept) compares False: kept
+    return m.ote(real, replayed)
 
 
 def _mean(values):

@@ -40,3 +40,10 @@ def test_a_replay_that_is_shorter_without_losing_its_box_still_fails():
 
 def test_no_replay_no_ote():
     assert ote_against_replay(table({0: 5}, 0.0), None) == (None, None)
+
+
+def test_a_lost_box_in_one_episode_does_not_excuse_another_shorter_one():
+    real = table({0: 5, 1: 5}, 0.0)
+    replayed = table({0: 3, 1: 5}, 0.1, lost_at={1: 1})  # episode 0 is short with its box still on the table
+    with pytest.raises(ValueError, match="share only"):
+        ote_against_replay(real, replayed)
