@@ -4,6 +4,7 @@ simulation by the paper's protocol, and append one JSON line per run to docs/ben
     {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "eval_episodes", "frames_to_80", "seconds_to_80",
      "frames_to_95", "seconds_to_95", "curve", "curve_points", "frames", "seconds", "frames_per_s", "precision",
      "threads", "bf16_units", "overrides", "setup", "commit"}
+    push rows also: {"sr_first", "sr_start_inside", "sr_start_outside", "starts_outside", "train_success_last"}
 
 sr_sim is the eval_sim stage's success rate over eval_episodes episodes (reach: the 27-goal grid; push:
 chained episodes with the paper's reset rule, 4 in each of 27 worlds; rows before eval_episodes was
@@ -11,6 +12,10 @@ recorded judged push on 27 episodes, one a world, none chained), final_distance_
 their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
 from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
+Push's chained episodes break down (push_breakdown) into each world's first episode (unchained, as
+training starts them: sr_first), and the episodes whose box started inside or outside the area training
+starts boxes in (task.object_low/high; starts_outside of them); train_success_last is the training
+episodes' success over the last 0.5M frames, with the stochastic policy.
 `curve_points` is that curve, [[frames, value], ...]: reach's every evaluation, push's mean per 0.25M frames.
 `setup` hashes the composed config the learning depends on (not the seed, threads or paths), so
 seeds measured at different commits of the same setup are rendered together.
@@ -129,7 +134,7 @@ def measure(
     curve = "sr_grid" if task == "reach" else "success"
     graded = log.dropna(subset=[curve])
     to_80, to_95 = first_reaching(graded, curve, 0.8), first_reaching(graded, curve, 0.95)
-    return {
+    row = {
         "task": task,
         "action_space": space,
         "seed": seed,
@@ -151,6 +156,38 @@ def measure(
         "overrides": overrides,
         "setup": setup_id(cfg),
         "commit": code or commit(),
+    }
+    if cfg.task.name == "push":
+        n_worlds = min(int(cfg.eval.n_envs), int(cfg.eval.episodes))  # as eval_sim builds its env
+        row |= push_breakdown(evaluation, log, n_worlds, cfg.task.object_low, cfg.task.object_high)
+    return row
+
+
+#: train_success_last averages the training episodes' success over this many final frames.
+LAST_FRAMES = 500_000
+
+
+def push_breakdown(
+    evaluation: pd.DataFrame, log: pd.DataFrame, n_worlds: int, object_low, object_high
+) -> dict[str, float | int | None]:
+    """Where push's chained evaluation succeeds: the first episode of each of the n_worlds worlds
+    (episodes 0 .. n_worlds - 1, none chained), the episodes whose box started inside / outside the
+    training start area [object_low, object_high] (x, y), and training's own success at its end."""
+    last = evaluation.sort_values(["episode", "step"], kind="stable").groupby("episode").tail(1)
+    success = last["success"].astype(bool)
+    x, y = last["start_obj_x"], last["start_obj_y"]
+    inside = x.between(object_low[0], object_high[0]) & y.between(object_low[1], object_high[1])
+    end = log["frames"].iloc[-1]
+
+    def rate(mask) -> float | None:
+        return round(float(success[mask].mean()), 4) if mask.any() else None
+
+    return {
+        "sr_first": rate(last["episode"] < n_worlds),
+        "sr_start_inside": rate(inside),
+        "sr_start_outside": rate(~inside),
+        "starts_outside": int((~inside).sum()),
+        "train_success_last": round(float(log.loc[log["frames"] > end - LAST_FRAMES, "success"].mean()), 4),
     }
 
 

@@ -145,3 +145,25 @@ def test_learning_bench_checks_its_overrides_against_each_space_before_training(
     assert done.returncode == 2 and not out.exists()
     assert len(done.stderr.strip().splitlines()) == 1
     assert done.stderr.startswith("config error: with action_space=jv: action_space.c is not a config key")
+
+
+def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_area():
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import push_breakdown
+
+    # 2 worlds, 3 episodes each (ids 0-1 first, 2-5 chained), two rows an episode; the last row decides.
+    starts = [(0.5, 0.0), (0.5, 0.1), (0.65, 0.0), (0.5, -0.2), (0.45, 0.0), (0.7, 0.2)]
+    outcomes = [True, False, True, False, True, True]
+    rows = [
+        {"episode": e, "step": step, "success": outcomes[e] and step == 1, "start_obj_x": x, "start_obj_y": y}
+        for e, (x, y) in enumerate(starts)
+        for step in (1, 0)  # out of order: the breakdown sorts by step
+    ]
+    log = pd.DataFrame({"frames": [100_000, 400_000, 800_000, 1_000_000], "success": [0.0, 0.1, 0.5, 0.7]})
+    out = push_breakdown(pd.DataFrame(rows), log, 2, [0.4, -0.15], [0.6, 0.15])
+    assert out["sr_first"] == 0.5  # episodes 0 and 1
+    assert out["sr_start_inside"] == round(2 / 3, 4)  # episodes 0, 1, 4
+    assert out["sr_start_outside"] == round(2 / 3, 4) and out["starts_outside"] == 3  # episodes 2, 3, 5
+    assert out["train_success_last"] == 0.6  # the iterations after 500k frames: 0.5 and 0.7
