@@ -37,6 +37,7 @@ sweep:                    # set by conf/sweep/*.yaml (+sweep=NAME)
   report: false           # after the multirun: the report
 
 tune:                     # set by conf/sweep/tune.yaml (+sweep=tune): each trial trains these spaces at this budget
+  history: null           # the finished trials' JSON lines, from which a later sweep goes on
   spaces: []
   frames: 0
 

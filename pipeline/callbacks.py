@@ -42,6 +42,18 @@ class MlflowSweepCallback(Callback):
         os.environ.pop(PARENT_ENV, None)
 
 
+class TuneHistoryCallback(Callback):
+    """+sweep=tune: before the sweeper opens its study, rebuild it from tune.history (pipeline/tune.py),
+    so a sweep goes on from the trials made before, on this machine or another."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from pipeline.tune import restore_study
+
+        restored = restore_study(config)
+        if restored:
+            log.info(f"tune: the study goes on from {restored} trials in {config.tune.history}")
+
+
 def _finish_run(run_dir: str, stages: list[str], parent: str | None) -> str | None:
     """The finishing stages of one run; what went wrong, or None."""
     from omegaconf import OmegaConf

@@ -356,6 +356,7 @@ class TuneConfig:
     """+sweep=tune: each Optuna trial trains these spaces at this budget (pipeline/tune.py); by
     default those of tune.tasks.<task>."""
 
+    history: str | None = None  # JSON lines of finished trials, from which a later sweep goes on
     spaces: list[str] = field(default_factory=list)
     frames: int = 0
     tasks: dict[str, TuneTaskConfig] = field(default_factory=dict)

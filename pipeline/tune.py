@@ -4,12 +4,20 @@ Optuna maximises is their mean simulated success (the eval_sim protocol of the t
 
 The trial is one MLflow run under the sweep's parent run (its hyperparameters as params, each space's
 success and the objective as metrics), and each space's training run nests under the trial.
+
+A sweep is made in parts: each finished trial appends its JSON line to `tune.history`
+(docs/bench/tune.jsonl by default), and a sweep's start rebuilds its Optuna study from the lines of the
+same search (`study_key`), so that the next `python -m pipeline -m +sweep=tune ...`, on this machine
+or a fresh one, goes on with the trials already made instead of starting over.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import statistics
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -21,21 +29,150 @@ from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
 #: Where a trial's runs go, inside the sweep's paths.root.
 TRIAL_DIR = "tune/{task}/trial{number}"
+#: Set by restore_study at the sweep's start for its trials: the study's key, and the number of trials
+#: restored from the history (the sweep's job k is the study's trial TRIALS_BEFORE + k).
+STUDY_ENV, TRIALS_BEFORE_ENV = "PIPELINE_TUNE_STUDY", "PIPELINE_TUNE_TRIALS_BEFORE"
+#: The config sections a trial's outcome depends on besides its sampled values (and tune.spaces/frames).
+SETUP_SECTIONS = ("task", "controller", "sim", "dr", "train")
 
 
 def search_space(cfg: DictConfig, trial) -> None:
     """The Optuna sweeper's custom_search_space: sample this task's tune.tasks.<task>.params into the
     trial, in the sweeper's own syntax and parser. A parameter fixed on the command line (a trial
     user attribute by then) stays fixed."""
+    for name, distribution in _distributions(cfg).items():
+        if name not in trial.user_attrs:
+            trial._suggest(name, distribution)  # as the sweeper's own params
+
+
+def fixed_params(dcfg: DictConfig) -> set[str]:
+    """The searched keys that the sweep's command line fixes (its primary config's overrides)."""
+    given = {o.split("=", 1)[0].lstrip("+~") for o in dcfg.hydra.overrides.task if "=" in o}
+    return given & set(dcfg.tune.tasks[dcfg.task.name].params)
+
+
+def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
+    """What makes trials one study: the task, tune.spaces and tune.frames, the search space, and every
+    other value of the setup (the keys the command line fixes included), the searched keys left out."""
+    from omegaconf import OmegaConf
+
+    params = dict(dcfg.tune.tasks[dcfg.task.name].params)
+    setup = {name: OmegaConf.to_container(dcfg[name], resolve=True) for name in SETUP_SECTIONS}
+    for key in set(params) - set(fixed):
+        *parents, leaf = key.split(".")
+        section = setup
+        for name in parents:
+            section = section.get(name, {})
+        section.pop(leaf, None)
+    for key in ("frames", "torch_threads", "progress", "checkpoint_every"):  # the budget is tune.frames
+        setup["train"].pop(key, None)
+    setup["sim"].pop("n_threads", None)
+    key = {"spaces": list(dcfg.tune.spaces), "frames": int(dcfg.tune.frames), "params": params, "setup": setup}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def history_path(dcfg: DictConfig) -> Path | None:
+    """tune.history, relative paths from the directory the command was started in (None: no history)."""
+    if not dcfg.tune.get("history"):
+        return None
+    path = Path(str(dcfg.tune.history))
+    if not path.is_absolute():
+        from hydra.utils import get_original_cwd
+
+        try:
+            path = Path(get_original_cwd()) / path
+        except ValueError:  # outside a Hydra app
+            path = Path.cwd() / path
+    return path
+
+
+def history(dcfg: DictConfig, key: str) -> list[dict]:
+    """The finished trials of study `key` in tune.history, in the order they were made."""
+    path = history_path(dcfg)
+    if path is None or not path.exists():
+        return []
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [row for row in rows if row.get("study") == key]
+
+
+def restore_study(dcfg: DictConfig) -> int:
+    """At a tune sweep's start (TuneHistoryCallback): rebuild this study from its lines in tune.history
+    into the storage the sweeper then opens (hydra.sweeper.storage: restored_storage), so the sampler goes
+    on from the trials already made; returns their number. A new study's first trial is the config's own
+    values (those inside the search space): the baseline that the sampled trials have to beat."""
+    import optuna
+
+    fixed = fixed_params(dcfg)
+    key = study_key(dcfg, fixed)
+    rows = history(dcfg, key)
+    os.environ[STUDY_ENV], os.environ[TRIALS_BEFORE_ENV] = key, str(len(rows))
+    distributions = {k: d for k, d in _distributions(dcfg).items() if k not in fixed}
+    storage = optuna.storages.InMemoryStorage()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name=dcfg.hydra.sweeper.study_name, storage=storage, direction="maximize")
+    for row in rows:
+        study.add_trial(
+            optuna.trial.create_trial(
+                params={k: v for k, v in row["params"].items() if k in distributions},
+                distributions={k: d for k, d in distributions.items() if k in row["params"]},
+                value=row["objective"],
+            )
+        )
+    if not rows:
+        from omegaconf import OmegaConf
+
+        current = {key: OmegaConf.select(dcfg, key) for key in distributions}
+        study.enqueue_trial(
+            {k: v for k, v in current.items() if distributions[k]._contains(distributions[k].to_internal_repr(v))}
+        )
+    _RESTORED["storage"] = storage
+    return len(rows)
+
+
+#: The storage restore_study filled, for the sweeper (one sweep a process).
+_RESTORED: dict = {}
+
+
+def restored_storage():
+    """hydra.sweeper.storage of +sweep=tune: the study restore_study rebuilt from the history (None, a
+    fresh in-memory study, when no callback restored one). In memory, not an SQLite file: the pinned
+    optuna (2.10, for hydra-optuna-sweeper) cannot create its tables with today's SQLAlchemy."""
+    return _RESTORED.get("storage")
+
+
+def _distributions(dcfg: DictConfig) -> dict:
+    """The search space's Optuna distributions, parsed as the sweeper parses them (see search_space)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra_plugins.hydra_optuna_sweeper._impl import create_optuna_distribution_from_override
 
-    params = cfg.tune.tasks[cfg.task.name].params
+    params = dcfg.tune.tasks[dcfg.task.name].params
     overrides = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
-    for override in overrides:
-        name = override.get_key_element()
-        if name not in trial.user_attrs:
-            trial._suggest(name, create_optuna_distribution_from_override(override))  # as the sweeper's own params
+    return {o.get_key_element(): create_optuna_distribution_from_override(o) for o in overrides}
+
+
+def append_history(dcfg: DictConfig, number: int, scores: dict[str, float], objective: float, seconds: float) -> None:
+    """One finished trial's line in tune.history, written at once (a sweep cut short keeps it)."""
+    from omegaconf import OmegaConf
+
+    path = history_path(dcfg)
+    if path is None:
+        return
+    params = {key: OmegaConf.select(dcfg, key) for key in dcfg.tune.tasks[dcfg.task.name].params}
+    row = {
+        "study": os.environ.get(STUDY_ENV) or study_key(dcfg),
+        "task": dcfg.task.name,
+        "trial": number,
+        "params": params,
+        "objective": round(objective, 4),
+        "sr_sim": {space: round(value, 4) for space, value in scores.items()},
+        "spaces": list(dcfg.tune.spaces),
+        "frames": int(dcfg.tune.frames),
+        "seconds": round(seconds, 1),
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
 
 
 def trial_overrides(dcfg: DictConfig) -> list[str]:
@@ -60,7 +197,8 @@ def run_trial(dcfg: DictConfig, sweep_dir: Path) -> float:
 
     from pipeline.runner import record_outcome, run_stages
 
-    number = HydraConfig.get().job.num
+    number = int(os.environ.get(TRIALS_BEFORE_ENV, 0)) + HydraConfig.get().job.num  # the study's trial number
+    started = time.time()
     root = Path(dcfg.paths.root) / TRIAL_DIR.format(task=dcfg.task.name, number=number)
     overrides = trial_overrides(dcfg)
     trial = _TrialRun(dcfg, f"tune/{dcfg.task.name}/trial{number}", overrides)
@@ -76,6 +214,7 @@ def run_trial(dcfg: DictConfig, sweep_dir: Path) -> float:
             trial.log({f"sr_sim/{space}": scores[space]})
         objective = statistics.fmean(scores.values())
         trial.log({"objective": objective})
+    append_history(dcfg, number, scores, objective, time.time() - started)
     return objective
 
 

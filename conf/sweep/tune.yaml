@@ -9,10 +9,15 @@
 # sweep's parent run; the best values are in <paths.root>/multirun/optimization_results.yaml and go
 # into conf/task/<task>.yaml by hand, with a comment naming this sweep and its budget.
 # A value given on the command line (task.ppo.epochs=4) is fixed and leaves the search space.
+# A sweep is made in parts: each finished trial appends its line to tune.history, and the next sweep of
+# the same search (task, spaces, frames, search space, setup) goes on from those trials, here or on a
+# fresh machine (pipeline/tune.py rebuilds the study from them):
+#   python -m pipeline -m +sweep=tune task=push hydra.sweeper.n_trials=4   # 4 more trials, then commit
 defaults:
   - override /hydra/sweeper: optuna
 
 tune:
+  history: docs/bench/tune.jsonl      # one JSON line a finished trial (relative: to the starting directory); null: none
   spaces: ${tune.tasks.${task.name}.spaces}
   frames: ${tune.tasks.${task.name}.frames}
   tasks:
@@ -42,7 +47,12 @@ hydra:
   mode: MULTIRUN
   sweep:
     subdir: tune/${task.name}/trial${hydra:job.num}
+  callbacks:
+    tune_history:
+      _target_: pipeline.callbacks.TuneHistoryCallback
   sweeper:
+    storage:                  # the study rebuilt from tune.history at the sweep's start (pipeline/tune.py)
+      _target_: pipeline.tune.restored_storage
     direction: maximize
     study_name: tune_${task.name}
     n_trials: 20

@@ -3,6 +3,8 @@ its objective is their mean simulated success, and MLflow nests space run -> tri
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import yaml
 from pipeline_runs import TINY, cli, output
@@ -100,3 +102,63 @@ def test_a_push_tune_trial_samples_the_push_search_space(tmp_path):
     assert (
         tmp_path / "out" / "tune" / "push" / "trial0" / "runs" / "push" / "jv" / "seed0" / "eval_sim.parquet"
     ).exists()
+
+
+def test_a_tune_sweep_goes_on_from_the_trials_in_its_history(tmp_path):
+    """A sweep made in parts: the second sweep rebuilds the study from the first one's history line
+    (on a fresh root, as on a fresh machine) and numbers its trial after it."""
+    history = tmp_path / "tune.jsonl"
+
+    def sweep(root):
+        result = cli(
+            [
+                "-m",
+                "+sweep=tune",
+                "hydra.sweeper.n_trials=1",
+                "tune.frames=512",
+                "tune.spaces=[jv]",
+                f"tune.history={history}",
+                f"paths.root={root}",
+                "tracking=none",
+                *TINY,
+            ],
+            cwd=tmp_path,
+            timeout=600,
+        )
+        assert result.returncode == 0, output(result)
+        return output(result)
+
+    assert "goes on from" not in sweep(tmp_path / "first")
+    assert "tune: the study goes on from 1 trials" in sweep(tmp_path / "second")
+    rows = [json.loads(line) for line in history.read_text().splitlines()]
+    assert [row["trial"] for row in rows] == [0, 1] and rows[0]["study"] == rows[1]["study"]
+    assert set(rows[0]["params"]) >= {"task.ppo.lr", "task.rewards.smoothness"} and rows[0]["spaces"] == ["jv"]
+    assert 0.0 <= rows[0]["objective"] <= 1.0 and rows[0]["sr_sim"]["jv"] == rows[0]["objective"]
+    assert (tmp_path / "second" / "tune" / "reach" / "trial1" / "runs" / "reach" / "jv" / "seed0").is_dir()
+    # A new study starts from the config's own values; the next trial is sampled.
+    from pipeline.compose import compose_config
+
+    defaults = compose_config(["+sweep=tune"])
+    assert rows[0]["params"]["task.ppo.lr"] == defaults.task.ppo.lr
+    assert rows[0]["params"]["task.rewards.smoothness"] == defaults.task.rewards.smoothness
+    assert rows[1]["params"]["task.ppo.lr"] != defaults.task.ppo.lr
+    # The command line fixes task.ppo.epochs (TINY): it is the study's, not a sampled value.
+    assert rows[0]["params"]["task.ppo.epochs"] == rows[1]["params"]["task.ppo.epochs"] == 1
+    # The second sweep's study held both trials: its best is the better of the two.
+    best = yaml.safe_load((tmp_path / "second" / "multirun" / "optimization_results.yaml").read_text())
+    assert best["best_value"] == pytest.approx(max(row["objective"] for row in rows), abs=1e-4)
+    assert "task.ppo.epochs" not in best["best_params"]
+
+
+def test_a_study_is_its_spaces_budget_and_setup():
+    from pipeline.compose import compose_config
+    from pipeline.tune import study_key
+
+    base = ["+sweep=tune", "task=push"]
+    key = study_key(compose_config(base))
+    assert study_key(compose_config(base + ["task.ppo.lr=0.001"])) == key  # a searched value: a trial's own
+    assert study_key(compose_config(base + ["tune.frames=1000"])) != key
+    assert study_key(compose_config(base + ["tune.spaces=[jv]"])) != key
+    assert study_key(compose_config(base + ["task.ppo.gamma=0.995"])) != key  # another setup
+    fixed = compose_config(base + ["task.ppo.lr=0.001"])
+    assert study_key(fixed, {"task.ppo.lr"}) != key  # fixed on the command line: part of the study
