@@ -31,6 +31,7 @@ COMMANDS = {
     "learning": "python bench/learning.py --task reach --spaces all --seeds 0 1 2; python bench/learning.py --task push --spaces all --seeds 0",
     "ppo_update": "python bench/ppo_update.py",
     "reward_terms": "python scripts/reward_terms.py RUN_DIR --window 500000 --label '...' >> docs/bench/reward_terms.jsonl",
+    "tune": "python -m pipeline -m +sweep=tune task=push hydra.sweeper.n_trials=4   # appends to docs/bench/tune.jsonl",
 }
 
 
@@ -196,6 +197,38 @@ def readme_learning_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def tune_table(df: pd.DataFrame) -> str:
+    """Each +sweep=tune study's trials (pipeline/tune.py's history lines): the objective, each space's
+    simulated success and the trial's values, the best trial marked; trial 0 of a study is the config's
+    own values, the baseline."""
+    parts = []
+    for study, trials in df.groupby("study", sort=False):
+        trials = trials.sort_values("trial")
+        first = trials.iloc[0]
+        best = trials.loc[trials["objective"].idxmax()]
+        parts += [
+            f"Study {study}: task {first['task']}, spaces {', '.join(first['spaces'])} at {first['frames']:,} frames; "
+            f"{len(trials)} trials, the best trial {best['trial']} ({best['objective']:.3f}).",
+            "",
+        ]
+        table = pd.DataFrame(
+            {
+                "trial": [f"**{t}**" if t == best["trial"] else str(t) for t in trials["trial"]],
+                "objective": trials["objective"].round(3),
+            }
+        )
+        for space in first["spaces"]:
+            table[f"SR {space}"] = [row[space] for row in trials["sr_sim"]]
+        for key in first["params"]:
+            table[key.rsplit(".", 1)[-1]] = [
+                f"{row[key]:.3g}" if isinstance(row[key], float) else row[key] for row in trials["params"]
+            ]
+        table["s"] = trials["seconds"].round().astype(int).to_numpy()
+        table["date"] = trials["date"].to_numpy()
+        parts += [table.to_markdown(index=False), ""]
+    return "\n".join(parts).rstrip()
+
+
 def replace_between(text: str, name: str, body: str) -> str:
     """text with the part between <!-- name:begin --> and <!-- name:end --> replaced by body."""
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
@@ -226,9 +259,12 @@ def main() -> None:
         if df is None:
             parts += ["Not measured yet.", ""]
             continue
-        render = {"env_throughput": env_table, "env_throughput_repeats": repeats_table, "learning": learning_table}.get(
-            name, lambda d: d.to_markdown(index=False)
-        )
+        render = {
+            "env_throughput": env_table,
+            "env_throughput_repeats": repeats_table,
+            "learning": learning_table,
+            "tune": tune_table,
+        }.get(name, lambda d: d.to_markdown(index=False))
         parts += [render(df), ""]
     (ROOT / "docs" / "benchmarks.md").write_text("\n".join(parts))
     learning = load("learning")

@@ -167,3 +167,29 @@ def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_a
     assert out["sr_start_inside"] == round(2 / 3, 4)  # episodes 0, 1, 4
     assert out["sr_start_outside"] == round(2 / 3, 4) and out["starts_outside"] == 3  # episodes 2, 3, 5
     assert out["train_success_last"] == 0.6  # the iterations after 500k frames: 0.5 and 0.7
+
+
+def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
+    import pandas as pd
+
+    render = _renderer()
+    rows = [
+        {
+            "study": study,
+            "task": "push",
+            "trial": trial,
+            "params": {"task.ppo.lr": lr, "task.ppo.epochs": 5},
+            "objective": objective,
+            "sr_sim": {"jv": objective},
+            "spaces": ["jv"],
+            "frames": 3_000_000,
+            "seconds": 600.4,
+            "date": "2026-12-21",
+        }
+        for study, trial, lr, objective in [("a", 0, 3e-4, 0.2), ("a", 1, 1e-3, 0.5), ("b", 0, 3e-4, 0.1)]
+    ]
+    table = render.tune_table(pd.DataFrame(rows))
+    assert "Study a: task push, spaces jv at 3,000,000 frames; 2 trials, the best trial 1 (0.500)." in table
+    assert "Study b:" in table and "| **1** " in table and "| **0** " in table  # b's only trial is its best
+    header = table.splitlines()[2]
+    assert all(column in header for column in ("objective", "SR jv", "lr", "epochs")) and "0.001" in table
