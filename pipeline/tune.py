@@ -33,7 +33,13 @@ TRIAL_DIR = "tune/{task}/trial{number}"
 #: restored from the history (the sweep's job k is the study's trial TRIALS_BEFORE + k).
 STUDY_ENV, TRIALS_BEFORE_ENV = "PIPELINE_TUNE_STUDY", "PIPELINE_TUNE_TRIALS_BEFORE"
 #: The config sections a trial's outcome depends on besides its sampled values (and tune.spaces/frames).
-SETUP_SECTIONS = ("task", "controller", "sim", "dr", "train")
+SETUP_SECTIONS = ("task", "controller", "sim", "dr", "train", "eval")
+#: Their keys that change only speed, logs or videos (the budget is tune.frames).
+NOT_SETUP = {
+    "train": ("frames", "torch_threads", "progress", "checkpoint_every"),
+    "sim": ("n_threads",),
+    "eval": ("video", "video_episodes", "video_fps"),
+}
 
 
 def search_space(cfg: DictConfig, trial) -> None:
@@ -64,9 +70,9 @@ def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
         for name in parents:
             section = section.get(name, {})
         section.pop(leaf, None)
-    for key in ("frames", "torch_threads", "progress", "checkpoint_every"):  # the budget is tune.frames
-        setup["train"].pop(key, None)
-    setup["sim"].pop("n_threads", None)
+    for section, keys in NOT_SETUP.items():
+        for key in keys:
+            setup[section].pop(key, None)
     key = {"spaces": list(dcfg.tune.spaces), "frames": int(dcfg.tune.frames), "params": params, "setup": setup}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
 

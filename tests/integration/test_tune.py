@@ -160,5 +160,7 @@ def test_a_study_is_its_spaces_budget_and_setup():
     assert study_key(compose_config(base + ["tune.frames=1000"])) != key
     assert study_key(compose_config(base + ["tune.spaces=[jv]"])) != key
     assert study_key(compose_config(base + ["task.ppo.gamma=0.995"])) != key  # another setup
+    assert study_key(compose_config(base + ["eval.episodes=27"])) != key  # another objective
+    assert study_key(compose_config(base + ["sim.n_threads=1", "train.torch_threads=1", "eval.video=true"])) == key
     fixed = compose_config(base + ["task.ppo.lr=0.001"])
     assert study_key(fixed, {"task.ppo.lr"}) != key  # fixed on the command line: part of the study
