@@ -146,6 +146,15 @@ def restored_storage():
     return _RESTORED.get("storage")
 
 
+def tpe_sampler(seed: int | None = None, **options):
+    """hydra.sweeper.sampler of +sweep=tune: Optuna's TPE, its seed offset by the trials restore_study
+    restored, so that a sweep going on from earlier parts does not draw their random values again."""
+    import optuna
+
+    restored = int(os.environ.get(TRIALS_BEFORE_ENV, 0))
+    return optuna.samplers.TPESampler(seed=None if seed is None else seed + restored, **options)
+
+
 def _distributions(dcfg: DictConfig) -> dict:
     """The search space's Optuna distributions, parsed as the sweeper parses them (see search_space)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser

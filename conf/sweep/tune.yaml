@@ -58,8 +58,8 @@ hydra:
     study_name: tune_${task.name}
     n_trials: 20
     n_jobs: 1
-    sampler:
-      _target_: optuna.samplers.TPESampler
+    sampler:                  # Optuna's TPESampler, its seed offset by the trials restored from tune.history
+      _target_: pipeline.tune.tpe_sampler
       seed: 0
       n_startup_trials: 6
     custom_search_space: pipeline.tune.search_space   # samples tune.tasks.<task>.params

@@ -46,3 +46,15 @@ def test_sampled_values_lie_in_their_declared_ranges():
         assert 1e-4 <= trial.params["task.ppo.lr"] <= 1e-3
         assert trial.params["task.ppo.epochs"] in (3, 4, 5, 6)
         assert 2.0 <= trial.params["task.rewards.push"] <= 10.0
+
+
+def test_a_sweep_going_on_from_earlier_trials_draws_new_random_values(monkeypatch):
+    from pipeline.tune import TRIALS_BEFORE_ENV, tpe_sampler
+
+    def first_draw(restored: int) -> float:
+        monkeypatch.setenv(TRIALS_BEFORE_ENV, str(restored))
+        study = optuna.create_study(sampler=tpe_sampler(seed=0, n_startup_trials=6))
+        return study.ask().suggest_float("x", 0.0, 1.0)
+
+    assert first_draw(0) == first_draw(0)  # seeded: a sweep is reproducible
+    assert first_draw(4) != first_draw(0)  # the part after four trials does not repeat the first part
