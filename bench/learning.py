@@ -173,20 +173,18 @@ def push_breakdown(
     """Where push's chained evaluation succeeds: the first episode of each of the n_worlds worlds
     (episodes 0 .. n_worlds - 1, none chained), the episodes whose box started inside / outside the
     training start area [object_low, object_high] (x, y), and training's own success at its end."""
-    last = evaluation.sort_values(["episode", "step"], kind="stable").groupby("episode").tail(1)
-    success = last["success"].astype(bool)
-    x, y = last["start_obj_x"], last["start_obj_y"]
+    x, y = evaluation["start_obj_x"], evaluation["start_obj_y"]  # constant over an episode's rows
     inside = x.between(object_low[0], object_high[0]) & y.between(object_low[1], object_high[1])
     end = log["frames"].iloc[-1]
 
-    def rate(mask) -> float | None:
-        return round(float(success[mask].mean()), 4) if mask.any() else None
+    def rate(rows) -> float | None:  # metrics.success_rate of the episodes these rows belong to
+        return round(metrics.success_rate(evaluation[rows]), 4) if rows.any() else None
 
     return {
-        "sr_first": rate(last["episode"] < n_worlds),
+        "sr_first": rate(evaluation["episode"] < n_worlds),
         "sr_start_inside": rate(inside),
         "sr_start_outside": rate(~inside),
-        "starts_outside": int((~inside).sum()),
+        "starts_outside": int(evaluation.loc[~inside, "episode"].nunique()),
         "train_success_last": round(float(log.loc[log["frames"] > end - LAST_FRAMES, "success"].mean()), 4),
     }
 
