@@ -41,10 +41,15 @@ from omegaconf import OmegaConf
 from pipeline import metrics
 from pipeline.cli import run_stages
 from pipeline.compose import compose_checked, compose_config
-from pipeline.config import validate
+from pipeline.config import drop_speed_only, validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.errors import UserError, exit_with
-from pipeline.rl.ppo import cpu_bf16_units, drop_added_later, legacy_action_space, resolve_precision
+from pipeline.rl.ppo import (
+    cpu_bf16_units,
+    drop_added_later,
+    legacy_action_space,
+    resolve_precision,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "bench" / "learning.jsonl"
@@ -71,9 +76,7 @@ def setup_id(cfg) -> str:
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "train")}
     kept["action_space"] = legacy_action_space(kept["action_space"])  # the form rows were hashed in before the registry
     drop_added_later(kept)  # keys added since, at the value that reproduces the time before them
-    kept["sim"].pop("n_threads")
-    for key in ("torch_threads", "progress", "checkpoint_every"):
-        kept["train"].pop(key)
+    drop_speed_only(kept)
     kept["train"]["precision"] = resolve_precision(str(cfg.train.precision))
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:12]
 

@@ -30,6 +30,17 @@ PRECISIONS = ("auto", "fp32", "bf16")
 PROGRESS = ("auto", "bar", "log", "none")
 
 
+#: Config keys that change only how fast a run goes or what it prints, not what it learns: setups that
+#: differ in them are one setup (bench/learning.py's setup id, +sweep=tune's study key).
+SPEED_ONLY = {"sim": ("n_threads",), "train": ("torch_threads", "progress", "checkpoint_every")}
+
+
+def drop_speed_only(setup: dict) -> None:
+    for section, keys in SPEED_ONLY.items():
+        for key in keys:
+            setup[section].pop(key, None)
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)

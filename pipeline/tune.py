@@ -25,6 +25,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from pipeline import metrics
+from pipeline.config import drop_speed_only
 from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
 #: Where a trial's runs go, inside the sweep's paths.root.
@@ -34,12 +35,9 @@ TRIAL_DIR = "tune/{task}/trial{number}"
 STUDY_ENV, TRIALS_BEFORE_ENV = "PIPELINE_TUNE_STUDY", "PIPELINE_TUNE_TRIALS_BEFORE"
 #: The config sections a trial's outcome depends on besides its sampled values (and tune.spaces/frames).
 SETUP_SECTIONS = ("task", "controller", "sim", "dr", "train", "eval")
-#: Their keys that change only speed, logs or videos (the budget is tune.frames).
-NOT_SETUP = {
-    "train": ("frames", "torch_threads", "progress", "checkpoint_every"),
-    "sim": ("n_threads",),
-    "eval": ("video", "video_episodes", "video_fps"),
-}
+#: Their keys besides the speed-only ones (config.py SPEED_ONLY) that leave a trial's outcome as it is:
+#: the budget (tune.frames sets it) and the videos.
+NOT_SETUP = {"train": ("frames",), "eval": ("video", "video_episodes", "video_fps")}
 
 
 def search_space(cfg: DictConfig, trial) -> None:
@@ -70,6 +68,7 @@ def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
         for name in parents:
             section = section.get(name, {})
         section.pop(leaf, None)
+    drop_speed_only(setup)
     for section, keys in NOT_SETUP.items():
         for key in keys:
             setup[section].pop(key, None)
