@@ -49,10 +49,15 @@ def search_space(cfg: DictConfig, trial) -> None:
             trial._suggest(name, distribution)  # as the sweeper's own params
 
 
+def searched(dcfg: DictConfig):
+    """This task's search space, tune.tasks.<task>.params: key -> the sweeper's syntax."""
+    return dcfg.tune.tasks[dcfg.task.name].params
+
+
 def fixed_params(dcfg: DictConfig) -> set[str]:
     """The searched keys that the sweep's command line fixes (its primary config's overrides)."""
     given = {o.split("=", 1)[0].lstrip("+~") for o in dcfg.hydra.overrides.task if "=" in o}
-    return given & set(dcfg.tune.tasks[dcfg.task.name].params)
+    return given & set(searched(dcfg))
 
 
 def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
@@ -60,7 +65,7 @@ def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
     other value of the setup (the keys the command line fixes included), the searched keys left out."""
     from omegaconf import OmegaConf
 
-    params = dict(dcfg.tune.tasks[dcfg.task.name].params)
+    params = dict(searched(dcfg))
     setup = {name: OmegaConf.to_container(dcfg[name], resolve=True) for name in SETUP_SECTIONS}
     for key in set(params) - set(fixed):
         *parents, leaf = key.split(".")
@@ -159,7 +164,7 @@ def _distributions(dcfg: DictConfig) -> dict:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra_plugins.hydra_optuna_sweeper._impl import create_optuna_distribution_from_override
 
-    params = dcfg.tune.tasks[dcfg.task.name].params
+    params = searched(dcfg)
     overrides = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
     return {o.get_key_element(): create_optuna_distribution_from_override(o) for o in overrides}
 
@@ -171,7 +176,7 @@ def append_history(dcfg: DictConfig, number: int, scores: dict[str, float], obje
     path = history_path(dcfg)
     if path is None:
         return
-    params = {key: OmegaConf.select(dcfg, key) for key in dcfg.tune.tasks[dcfg.task.name].params}
+    params = {key: OmegaConf.select(dcfg, key) for key in searched(dcfg)}
     row = {
         "study": os.environ.get(STUDY_ENV) or study_key(dcfg),
         "task": dcfg.task.name,
