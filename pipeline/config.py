@@ -142,6 +142,9 @@ class PPOConfig:
     anneal_lr: bool = MISSING
     clip_grad_per_network: bool = False  # max_grad_norm bounds the actor's and the critic's gradients each, not jointly
     normalize_reward: bool = False  # PPO sees rewards over the running std of the discounted return
+    desired_kl: float = (
+        0.0  # > 0: the learning rate adapts so each update moves the policy by about this KL (rl/ppo.py adapt_lr)
+    )
 
     def check(self) -> None:
         for name in ("n_envs", "steps_per_env", "epochs", "minibatches"):
@@ -155,6 +158,14 @@ class PPOConfig:
             self.lr > 0 and 0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1 and self.clip_epsilon > 0,
             f"task.ppo: lr={self.lr} must be > 0, gamma={self.gamma} in (0, 1], gae_lambda={self.gae_lambda} "
             f"in [0, 1], clip_epsilon={self.clip_epsilon} > 0",
+        )
+        _require(
+            self.desired_kl >= 0, f"task.ppo.desired_kl={self.desired_kl} must be >= 0 (0: no adaptive learning rate)"
+        )
+        _require(
+            not (self.desired_kl > 0 and self.anneal_lr),
+            f"task.ppo.desired_kl={self.desired_kl} adapts the learning rate, task.ppo.anneal_lr=true anneals it: "
+            "set task.ppo.anneal_lr=false, or desired_kl=0",
         )
 
 

@@ -33,6 +33,7 @@ ppo:
   critic_coef: 0.5
   max_grad_norm: 1.0
   init_log_std: -0.5
-  anneal_lr: true
+  anneal_lr: true              # the learning rate falls linearly to 0 over the budget
+  desired_kl: 0.0               # > 0 (with anneal_lr false): the rate adapts so each update moves the policy by this KL
   clip_grad_per_network: false  # max_grad_norm bounds actor and critic together
   normalize_reward: true        # rewards over the running std of the return: the critic's loss no longer sets the step (docs/learning.md)

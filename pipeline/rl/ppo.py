@@ -37,6 +37,8 @@ TRAIN_COLUMNS = [
     "collect_s",
     "update_s",
     "precision",
+    "lr",
+    "kl",
 ]
 
 
@@ -95,6 +97,7 @@ ADDED_LATER = {
     ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
     ("task", "chain_episodes"): False,
     ("sim", "safety"): False,
+    ("task", "ppo", "desired_kl"): 0.0,
 }
 
 
@@ -165,6 +168,31 @@ def make_optimizer(loss_module, lr: float, fused: bool = True) -> torch.optim.Ad
     over them, the same update up to rounding, and a push network's step costs a third of the plain
     one's (python bench/ppo_update.py --optimizer plain fused)."""
     return torch.optim.Adam(loss_module.parameters(), lr=lr, eps=1e-5, fused=fused)
+
+
+#: adapt_lr's step factor and the learning rate's bounds, as rsl_rl's adaptive schedule has them.
+KL_LR_FACTOR, KL_LR_MIN, KL_LR_MAX = 1.5, 1e-5, 1e-2
+
+
+def gaussian_kl(loc_old, scale_old, loc_new, scale_new) -> float:
+    """Mean over the rows of KL(old || new) between diagonal Gaussians (summed over action dims): how far
+    an update moved the policy from the one that collected the batch."""
+    ratio = scale_old / scale_new
+    kl = torch.log(1.0 / ratio) + 0.5 * (ratio**2 + ((loc_old - loc_new) / scale_new) ** 2) - 0.5
+    return float(kl.sum(-1).mean())
+
+
+def adapt_lr(lr: float, kl: float, desired_kl: float) -> float:
+    """The next update's learning rate under the adaptive schedule (task.ppo.desired_kl): divided by 1.5
+    when this update moved the policy by a KL over twice the target, multiplied by 1.5 when by under
+    half of it, within [1e-5, 1e-2]. Each update then changes the policy by about a fixed amount
+    instead of its weights. rsl_rl adapts after every minibatch, where the KL from the collecting policy
+    grows with each epoch: later epochs cut the rate again and again, and it fell to its bound here."""
+    if kl > 2.0 * desired_kl:
+        return max(KL_LR_MIN, lr / KL_LR_FACTOR)
+    if 0.0 <= kl < 0.5 * desired_kl:
+        return min(KL_LR_MAX, lr * KL_LR_FACTOR)
+    return lr
 
 
 def gradient_groups(ppo, actor, critic, loss_module) -> list[list[torch.nn.Parameter]]:

@@ -26,9 +26,11 @@ from pipeline.rl.ppo import (
     Progress,
     ReturnNormalizer,
     TrainLog,
+    adapt_lr,
     autocast,
     build_agent,
     fingerprint,
+    gaussian_kl,
     gradient_groups,
     make_optimizer,
     resolve_precision,
@@ -139,6 +141,13 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
                 for group in clip_groups:
                     torch.nn.utils.clip_grad_norm_(group, ppo.max_grad_norm)
                 optimizer.step()
+        with torch.no_grad(), autocast(precision):
+            loc, scale = actor_head(flat["observation"])
+        kl = gaussian_kl(flat["loc"], flat["scale"], loc, scale)  # how far this update moved the policy
+        lr = optimizer.param_groups[0]["lr"]
+        if ppo.desired_kl > 0:  # the next update's rate
+            for group in optimizer.param_groups:
+                group["lr"] = adapt_lr(lr, kl, ppo.desired_kl)
         norm.update(batch["observation"])
         collector.update_policy_weights_()
 
@@ -166,6 +175,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "collect_s": collect_s,  # stepping the worlds with the policy (the collector)
             "update_s": update_s,  # GAE, the PPO epochs and the normaliser updates
             "precision": precision,
+            "lr": lr,  # this update's (anneal_lr, desired_kl)
+            "kl": kl,
         } | terms
         train_log.append(row)
         logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [

@@ -44,8 +44,17 @@ def _rows(csv) -> int:
 
 @pytest.mark.parametrize(
     "options",
-    [[], ["task.ppo.normalize_reward=true", "task.ppo.clip_grad_per_network=true"], ["sim.safety=true"]],
-    ids=["defaults", "normalized-rewards", "safety-layer"],
+    [
+        [],
+        [
+            "task.ppo.normalize_reward=true",
+            "task.ppo.clip_grad_per_network=true",
+            "task.ppo.anneal_lr=false",
+            "task.ppo.desired_kl=0.01",
+        ],
+        ["sim.safety=true"],
+    ],
+    ids=["defaults", "normalized-rewards-adaptive-lr", "safety-layer"],
 )
 def test_killed_training_resumes_exactly(tmp_path, options):
     args = ARGS + options

@@ -195,6 +195,8 @@ def test_velocity_fraction_of_exactly_one_is_valid():
         ("dr.mass=[0.5,0.2]", r"dr.mass=\[0.5, 0.2\] must be \[low, high\]"),
         ("train.eval_every=0", r"train.eval_every=0 must be >= 1"),
         ("train.torch_threads=0", r"train.torch_threads=0 must be >= 1"),
+        ("task.ppo.desired_kl=-0.01", r"task.ppo.desired_kl=-0.01 must be >= 0"),
+        ("task.ppo.desired_kl=0.01", r"task.ppo.desired_kl=0.01 adapts .* set task.ppo.anneal_lr=false"),
         (
             "action_space=oi_delta_jv action_space.c=fast",
             r"invalid config: action_space.c='fast' must be float or null",

@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from pipeline.rl import ppo
-from pipeline.rl.ppo import ReturnNormalizer, gradient_groups
+from pipeline.rl.ppo import ReturnNormalizer, adapt_lr, gaussian_kl, gradient_groups
 
 
 def test_return_normalizer_divides_by_the_std_of_the_discounted_return():
@@ -68,3 +68,31 @@ def test_no_cpuinfo_means_no_bf16_units(monkeypatch, tmp_path):
     monkeypatch.setattr(ppo, "Path", lambda _: tmp_path / "missing")
     assert ppo.cpu_bf16_units() == ""
     assert ppo.resolve_precision("auto") == "fp32"
+
+
+@pytest.mark.parametrize(
+    "kl,expected",
+    [
+        (0.03, 1e-3 / 1.5),  # over twice the target: smaller steps
+        (0.02, 1e-3),  # within [target / 2, 2 target]: unchanged
+        (0.005, 1e-3),
+        (0.004, 1.5e-3),  # under half of it: larger steps
+        (-0.001, 1e-3),  # a negative estimate says nothing
+    ],
+)
+def test_adapt_lr_keeps_the_kl_near_its_target(kl, expected):
+    assert adapt_lr(1e-3, kl, desired_kl=0.01) == pytest.approx(expected)
+
+
+def test_adapt_lr_stays_within_its_bounds():
+    assert adapt_lr(1e-5, 1.0, desired_kl=0.01) == 1e-5
+    assert adapt_lr(1e-2, 0.0, desired_kl=0.01) == 1e-2
+
+
+def test_gaussian_kl_matches_torch_distributions():
+    loc_old, loc_new = torch.randn(5, 3), torch.randn(5, 3)
+    scale_old, scale_new = torch.rand(5, 3) + 0.1, torch.rand(5, 3) + 0.1
+    old, new = torch.distributions.Normal(loc_old, scale_old), torch.distributions.Normal(loc_new, scale_new)
+    expected = torch.distributions.kl_divergence(old, new).sum(-1).mean()
+    assert gaussian_kl(loc_old, scale_old, loc_new, scale_new) == pytest.approx(float(expected), rel=1e-5)
+    assert gaussian_kl(loc_old, scale_old, loc_old, scale_old) == 0.0
