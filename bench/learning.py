@@ -69,16 +69,25 @@ def commit() -> str:
     return head + ("+" if dirty else "")
 
 
-def setup_id(cfg) -> str:
+def setup_id(cfg, precision: str | None = None) -> str:
     """What the learning depends on, seed and speed settings aside: rows with the same id are seeds of
-    one setup, whichever commit made them (the renderer groups the seeds of a pair by it)."""
+    one setup, whichever commit made them (the renderer groups the seeds of a pair by it). precision:
+    the one train.precision resolves to (default: on this machine)."""
     setup = OmegaConf.to_container(cfg, resolve=True)
     kept = {key: setup[key] for key in ("task", "action_space", "controller", "sim", "dr", "train")}
     kept["action_space"] = legacy_action_space(kept["action_space"])  # the form rows were hashed in before the registry
     drop_added_later(kept)  # keys added since, at the value that reproduces the time before them
     drop_speed_only(kept)
-    kept["train"]["precision"] = resolve_precision(str(cfg.train.precision))
+    kept["train"]["precision"] = precision or resolve_precision(str(cfg.train.precision))
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def setup_ids(cfg) -> frozenset[str]:
+    """The setup ids of a config on any machine: train.precision=auto is bf16 where the CPU has it and
+    fp32 elsewhere, so rows of the config count as its runs whichever machine made them."""
+    if str(cfg.train.precision) != "auto":
+        return frozenset({setup_id(cfg)})
+    return frozenset(setup_id(cfg, precision) for precision in ("bf16", "fp32"))
 
 
 def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | None, float | None]:

@@ -59,7 +59,7 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
     import statistics
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from learning import setup_id
+    from learning import setup_ids
 
     from pipeline.compose import compose_config, load_config
 
@@ -68,8 +68,8 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
     for task in ("reach", "push"):
         per_space = {}
         for space in ACTION_SPACE_NAMES:
-            current = setup_id(compose_config([f"task={task}", f"action_space={space}"]))
-            runs = rows[(rows["task"] == task) & (rows["action_space"] == space) & (rows.get("setup") == current)]
+            current = setup_ids(compose_config([f"task={task}", f"action_space={space}"]))
+            runs = rows[(rows["task"] == task) & (rows["action_space"] == space) & rows["setup"].isin(current)]
             if not runs.empty:
                 per_space[space] = float(runs["seconds"].median())
                 threads |= set(runs["threads"].dropna().astype(int))

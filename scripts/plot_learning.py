@@ -24,7 +24,7 @@ import seaborn as sns  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from learning import OUT, setup_id  # noqa: E402
+from learning import OUT, setup_ids  # noqa: E402
 
 from pipeline.compose import compose_config  # noqa: E402
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES  # noqa: E402
@@ -36,8 +36,8 @@ def matching_rows(rows: pd.DataFrame, task: str, spaces: list[str], key: str, va
     picked = []
     for space in spaces:
         for value in values:
-            setup = setup_id(compose_config([f"task={task}", f"action_space={space}", f"{key}={value}"]))
-            runs = rows[(rows["task"] == task) & (rows["action_space"] == space) & (rows["setup"] == setup)]
+            setups = setup_ids(compose_config([f"task={task}", f"action_space={space}", f"{key}={value}"]))
+            runs = rows[(rows["task"] == task) & (rows["action_space"] == space) & rows["setup"].isin(setups)]
             picked.append(runs.assign(value=value))
     return pd.concat(picked, ignore_index=True) if picked else pd.DataFrame()
 

@@ -92,21 +92,22 @@ def repeats_table(df: pd.DataFrame) -> str:
 
 
 @functools.cache
-def current_setup(task: str, space: str) -> str:
-    """bench/learning.py's setup id of (task, space) at today's defaults (composed once per pair)."""
+def current_setups(task: str, space: str) -> frozenset[str]:
+    """bench/learning.py's setup ids of (task, space) at today's defaults, one a precision that
+    train.precision=auto resolves to (composed once per pair): the docs render alike on any machine."""
     sys.path.insert(0, str(ROOT / "bench"))
-    from learning import setup_id
+    from learning import setup_ids
 
     from pipeline.compose import compose_config
 
-    return setup_id(compose_config([f"task={task}", f"action_space={space}"]))
+    return setup_ids(compose_config([f"task={task}", f"action_space={space}"]))
 
 
 def at_defaults(df: pd.DataFrame) -> pd.Series:
     """Rows whose run used a pair's defaults: no overrides, or overrides that the defaults have since
     adopted (their setup id is the pair's current one)."""
     current = [
-        isinstance(setup, str) and setup == current_setup(task, space)
+        isinstance(setup, str) and setup in current_setups(task, space)
         for task, space, setup in zip(df["task"], df["action_space"], df.get("setup", [None] * len(df)))
     ]
     return df["overrides"].map(lambda o: not o) | pd.Series(current, index=df.index)
@@ -140,7 +141,7 @@ def learning_table(df: pd.DataFrame) -> str:
                 "precision": ",".join(sorted(set(newest["precision"]))),
                 "commit": newest["commit"].iloc[-1],
                 "current defaults": "yes"
-                if key == "setup" and newest["setup"].iloc[-1] == current_setup(task, space)
+                if key == "setup" and newest["setup"].iloc[-1] in current_setups(task, space)
                 else "no",
             }
         )
@@ -183,7 +184,7 @@ def readme_learning_table(df: pd.DataFrame) -> str:
         for task in ("reach", "push"):
             runs = current[(current["task"] == task) & (current["action_space"] == space)]
             if "setup" in runs:
-                runs = runs[runs["setup"] == current_setup(task, space)].drop_duplicates("seed", keep="last")
+                runs = runs[runs["setup"].isin(current_setups(task, space))].drop_duplicates("seed", keep="last")
             else:
                 runs = runs.iloc[0:0]
             sr = 100 * runs["sr_sim"]

@@ -28,11 +28,25 @@ def test_the_readme_learning_table_is_the_rendered_one():
     )
 
 
+def test_todays_defaults_are_the_same_setups_on_any_cpu():
+    # train.precision=auto is bf16 on a CPU with native bf16 and fp32 elsewhere: the docs render the
+    # rows of either as default runs, whichever machine renders them
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id, setup_ids
+
+    cfg = compose_config(["task=reach", "action_space=jv"])
+    both = {setup_id(cfg, "bf16"), setup_id(cfg, "fp32")}
+    assert len(both) == 2 and setup_ids(cfg) == both == _renderer().current_setups("reach", "jv")
+    assert setup_ids(compose_config(["task=reach", "action_space=jv", "train.precision=fp32"])) == {
+        setup_id(cfg, "fp32")
+    }
+
+
 def test_a_run_whose_overrides_the_defaults_adopted_counts_as_a_default_run():
     import pandas as pd
 
     render = _renderer()
-    current = render.current_setup("reach", "jv")
+    current = sorted(render.current_setups("reach", "jv"))[0]
     rows = pd.DataFrame(
         {
             "task": ["reach"] * 3,
