@@ -41,12 +41,11 @@ from omegaconf import OmegaConf
 from pipeline import metrics
 from pipeline.cli import run_stages
 from pipeline.compose import compose_checked, compose_config
-from pipeline.config import drop_speed_only, validate
+from pipeline.config import drop_added_later, drop_speed_only, validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.errors import UserError, exit_with
 from pipeline.rl.ppo import (
     cpu_bf16_units,
-    drop_added_later,
     legacy_action_space,
     resolve_precision,
 )

@@ -41,6 +41,30 @@ def drop_speed_only(setup: dict) -> None:
             setup[section].pop(key, None)
 
 
+#: Config keys added after checkpoints were first fingerprinted, with the value that reproduces the
+#: behaviour from before them: at that value a key is left out of every hash of a setup (a checkpoint's
+#: fingerprint, bench/learning.py's setup id, the tune study key), so what was hashed before keeps its hash.
+ADDED_LATER = {
+    ("task", "rewards", "push_approach_offset"): 0.0,
+    ("task", "ppo", "clip_grad_per_network"): False,
+    ("task", "ppo", "normalize_reward"): False,
+    ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
+    ("task", "chain_episodes"): False,
+    ("sim", "safety"): False,
+    ("task", "ppo", "desired_kl"): 0.0,
+}
+
+
+def drop_added_later(setup: dict) -> None:
+    for path, neutral in ADDED_LATER.items():
+        *parents, key = path
+        section = setup
+        for name in parents:
+            section = section[name]
+        if section.get(key, neutral) == neutral:
+            section.pop(key, None)
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)

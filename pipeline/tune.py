@@ -25,7 +25,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from pipeline import metrics
-from pipeline.config import drop_speed_only
+from pipeline.config import drop_added_later, drop_speed_only
 from pipeline.tracking import PARENT_ENV, ensure_experiment, retry
 
 #: Where a trial's runs go, inside the sweep's paths.root.
@@ -74,6 +74,7 @@ def study_key(dcfg: DictConfig, fixed: set[str] = frozenset()) -> str:
             section = section.get(name, {})
         section.pop(leaf, None)
     drop_speed_only(setup)
+    drop_added_later(setup)  # a key added since, at the value that reproduces the time before it
     for section, keys in NOT_SETUP.items():
         for key in keys:
             setup[section].pop(key, None)

@@ -13,7 +13,7 @@ import torch
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from pipeline.config import Config
+from pipeline.config import Config, drop_added_later
 from pipeline.control.action_spaces import SPACES
 from pipeline.envs.sim import STATE_LAYOUT
 from pipeline.rl.networks import make_agent, merge_moments
@@ -85,30 +85,6 @@ LEGACY_ACTION_SPACE = {
 def legacy_action_space(space: dict) -> dict:
     """The action_space section in the uniform ten-key form the fingerprint hashes."""
     return LEGACY_ACTION_SPACE | {key: value for key, value in space.items() if value is not None}
-
-
-#: Config keys added after checkpoints were first fingerprinted, with the value that reproduces the
-#: behaviour from before them: at that value a key is left out of the hash, so those checkpoints
-#: keep their fingerprint.
-ADDED_LATER = {
-    ("task", "rewards", "push_approach_offset"): 0.0,
-    ("task", "ppo", "clip_grad_per_network"): False,
-    ("task", "ppo", "normalize_reward"): False,
-    ("task", "eval_episodes"): 27,  # eval.episodes' value before it was per task
-    ("task", "chain_episodes"): False,
-    ("sim", "safety"): False,
-    ("task", "ppo", "desired_kl"): 0.0,
-}
-
-
-def drop_added_later(setup: dict) -> None:
-    for path, neutral in ADDED_LATER.items():
-        *parents, key = path
-        section = setup
-        for name in parents:
-            section = section[name]
-        if section.get(key, neutral) == neutral:
-            section.pop(key, None)
 
 
 def fingerprint(cfg: Config) -> str:

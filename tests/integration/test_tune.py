@@ -151,6 +151,8 @@ def test_a_tune_sweep_goes_on_from_the_trials_in_its_history(tmp_path):
 
 
 def test_a_study_is_its_spaces_budget_and_setup():
+    from omegaconf import open_dict
+
     from pipeline.compose import compose_config
     from pipeline.tune import study_key
 
@@ -164,3 +166,9 @@ def test_a_study_is_its_spaces_budget_and_setup():
     assert study_key(compose_config(base + ["sim.n_threads=1", "train.torch_threads=1", "eval.video=true"])) == key
     fixed = compose_config(base + ["task.ppo.lr=0.001"])
     assert study_key(fixed, {"task.ppo.lr"}) != key  # fixed on the command line: part of the study
+    # a key added to the config since (config.ADDED_LATER), at its neutral value, leaves the study as it was
+    before = compose_config(base)
+    with open_dict(before):
+        del before.task.ppo["desired_kl"]
+    assert study_key(before) == key
+    assert study_key(compose_config(base + ["task.ppo.anneal_lr=false", "task.ppo.desired_kl=0.01"])) != key
