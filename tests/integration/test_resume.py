@@ -117,7 +117,12 @@ def test_a_checkpoint_of_another_state_layout_is_not_resumed(monkeypatch):
 #: Task defaults changed since d327619, set back to its values: the goldens are that commit's configs.
 D327619_VALUES = {
     "reach": ["task.ppo.normalize_reward=false"],
-    "push": ["task.ppo.normalize_reward=false", "task.ppo.minibatches=4", "task.network=[1024,1024,512,256,128]"],
+    "push": [
+        "task.ppo.normalize_reward=false",
+        "task.ppo.minibatches=4",
+        "task.network=[1024,1024,512,256,128]",
+        "task.ppo.epochs=5",
+    ],
 }
 #: The same for the spaces' own values changed since.
 D327619_SPACE_VALUES = {"oi_delta_jv": ["action_space.c=0.5"], "mi_delta_jv": ["action_space.c=0.5"]}
