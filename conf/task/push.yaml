@@ -38,7 +38,8 @@ ppo:
   steps_per_env: 32         # reach's 32 steps and lr 3e-4: the hand reached the box in 0.75M frames, with 64 steps x 4
                             # epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
   epochs: 10                # 5 before: at 10, seed 0 of MI-dJV 6% -> 35% in eval_sim, jv seed 1 21% -> 26%, cp 69% -> 69%,
-                            # training success rising far sooner; 3 did worse (jv 70% -> 46%) (docs/learning.md, push item 16)
+                            # MI-dCP 20% -> 18%, training success rising far sooner in all; 3 did worse (jv 70% -> 46%)
+                            # (docs/learning.md, push item 16)
   minibatches: 2            # of 2048: the same eval_sim success as 4 of 1024 (22%), 18% faster (a bf16 update costs
                             # 33 us a sample at 2048, 48 at 1024: python bench/ppo_update.py --tasks push --minibatch 1024 2048)
   lr: 3.0e-4
