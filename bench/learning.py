@@ -41,7 +41,7 @@ from omegaconf import OmegaConf
 from pipeline import metrics
 from pipeline.cli import run_stages
 from pipeline.compose import compose_checked, compose_config
-from pipeline.config import drop_added_later, drop_speed_only, validate
+from pipeline.config import PRECISIONS, drop_added_later, drop_speed_only, validate
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 from pipeline.errors import UserError, exit_with
 from pipeline.rl.ppo import (
@@ -86,7 +86,7 @@ def setup_ids(cfg) -> frozenset[str]:
     fp32 elsewhere, so rows of the config count as its runs whichever machine made them."""
     if str(cfg.train.precision) != "auto":
         return frozenset({setup_id(cfg)})
-    return frozenset(setup_id(cfg, precision) for precision in ("bf16", "fp32"))
+    return frozenset(setup_id(cfg, precision) for precision in PRECISIONS if precision != "auto")
 
 
 def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | None, float | None]:

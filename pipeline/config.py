@@ -166,9 +166,7 @@ class PPOConfig:
     anneal_lr: bool = MISSING
     clip_grad_per_network: bool = False  # max_grad_norm bounds the actor's and the critic's gradients each, not jointly
     normalize_reward: bool = False  # PPO sees rewards over the running std of the discounted return
-    desired_kl: float = (
-        0.0  # > 0: the learning rate adapts so each update moves the policy by about this KL (rl/ppo.py adapt_lr)
-    )
+    desired_kl: float = 0.0  # > 0: each update's KL sets the next learning rate (rl/ppo.py adapt_lr)
 
     def check(self) -> None:
         for name in ("n_envs", "steps_per_env", "epochs", "minibatches"):
