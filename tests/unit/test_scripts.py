@@ -7,6 +7,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 from pipeline.compose import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -86,6 +88,44 @@ def test_reward_terms_averages_each_term_per_window_of_frames():
     assert table["er_mean"].tolist() == [2.0, 6.0] and table["reward_push"].round(6).tolist() == [0.2, 0.6]
     assert table["object_lost"].tolist() == [1, 2]  # train.csv's totals become the episodes lost per window
     assert "loss_critic" not in table
+
+
+def _episode(episode, obj_x, goal_x, ee_x, success_at_end=False, steps=60):
+    """An eval_sim episode along x: the box from obj_x[0] to obj_x[1], the hand at ee_x throughout."""
+    import numpy as np
+    import pandas as pd
+
+    t = np.arange(steps)
+    box = np.interp(t, [0, steps // 2, steps - 1], [obj_x[0], obj_x[1], obj_x[1]])  # moves, then stalls
+    rows = {"episode": episode, "step": t, "success": [False] * (steps - 1) + [success_at_end]}
+    rows |= {"obj_x": box, "obj_y": 0.0, "obj_z": 0.03, "goal_x": goal_x, "goal_y": 0.0, "goal_z": 0.03}
+    rows |= {"ee_x": ee_x if ee_x is not None else box + 0.05, "ee_y": 0.0, "ee_z": 0.03}
+    return pd.DataFrame(rows | {f"dq_{j}": 0.1 for j in range(7)})
+
+
+def test_push_episodes_names_how_each_episode_ended():
+    import pandas as pd
+
+    spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    evaluation = pd.concat(
+        [
+            _episode(0, (0.5, 0.4), 0.4, None, success_at_end=True),
+            _episode(1, (0.5, 0.5), 0.4, 0.9),  # the hand 40 cm away throughout
+            _episode(2, (0.65, 0.64), 0.4, None),  # reached, the box moved 1 cm; it started beyond x = 0.6
+            _episode(3, (0.5, 0.45), 0.4, None),  # halfway to its goal, then still
+            _episode(4, (0.5, 0.6), 0.4, None),  # away from its goal
+        ]
+    )
+    table = module.episodes(evaluation, reach_radius=0.07, object_high_x=0.6)
+    assert table["outcome"].tolist() == ["success", "never reached", "box still", "closer, not in", "moved away"]
+    assert table["starts_beyond"].tolist() == [False, False, True, False, False]
+    assert table.loc[3, "end_to_goal"] == pytest.approx(0.05) and table.loc[3, "hand_at_box_end"] == 1.0
+    assert table.loc[3, "stalled_step"] == pytest.approx(27, abs=1)  # 90% of its progress by about step 27 of 30
+    assert pd.isna(table.loc[4, "stalled_step"])  # no progress toward the goal
+    summary = module.outcomes(table)
+    assert summary.index.tolist() == list(module.OUTCOMES) and summary["episodes"].sum() == 5
 
 
 def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():

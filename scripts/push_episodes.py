@@ -1,0 +1,111 @@
+"""How a push run's evaluation episodes end, from its eval_sim.parquet: each episode in one outcome,
+and for each outcome how far the box started and ended from its goal, whether the hand held at the box
+at the end, and when the box stopped moving. Look at these before changing the recipe.
+
+    python scripts/push_episodes.py outputs/runs/push/jv/seed0
+    python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
+
+Outcomes, in this order (the first that applies): success; never reached (the hand never came within
+task.rewards.exact_epsilon of the box, where r_exact pays); box still (it moved less than 3 cm);
+closer, not in (it ended nearer its goal, not within task.success_epsilon); moved away.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+OUTCOMES = ("success", "never reached", "box still", "closer, not in", "moved away")
+STILL = 0.03  # m: a box that moved less than this in its episode was not pushed
+TAIL = 50  # steps: "at the end" is the mean over an episode's last TAIL steps
+STALLED = 0.9  # an episode's box stalled at the step by which it made this share of its progress to the goal
+
+
+def episodes(evaluation: pd.DataFrame, reach_radius: float, object_high_x: float) -> pd.DataFrame:
+    """One row per episode of an eval_sim table (columns episode, step, success, ee_*, obj_*, goal_*, dq_*):
+    its outcome (OUTCOMES), distances in m, and `stalled_step`, the step by which the box had made
+    STALLED of its progress toward the goal (NaN where it made none)."""
+    rows = []
+    for episode, steps in evaluation.sort_values(["episode", "step"]).groupby("episode", sort=True):
+        obj = steps[["obj_x", "obj_y", "obj_z"]].to_numpy()
+        goal = steps[["goal_x", "goal_y"]].to_numpy()[0]
+        ee = steps[["ee_x", "ee_y", "ee_z"]].to_numpy()
+        dq = steps[[c for c in steps.columns if c.startswith("dq_")]].to_numpy()
+        to_goal = np.linalg.norm(obj[:, :2] - goal, axis=1)
+        hand_box = np.linalg.norm(ee - obj, axis=1)
+        progress = to_goal[0] - to_goal
+        success, moved = bool(steps["success"].iloc[-1]), float(np.linalg.norm(obj[-1, :2] - obj[0, :2]))
+        if success:
+            outcome = "success"
+        elif hand_box.min() >= reach_radius:
+            outcome = "never reached"
+        elif moved < STILL:
+            outcome = "box still"
+        elif to_goal[-1] < to_goal[0]:
+            outcome = "closer, not in"
+        else:
+            outcome = "moved away"
+        rows.append(
+            {
+                "episode": int(episode),
+                "outcome": outcome,
+                "start_to_goal": float(to_goal[0]),
+                "end_to_goal": float(to_goal[-1]),
+                "moved": moved,
+                "starts_beyond": bool(obj[0, 0] > object_high_x),  # farther from the robot than training starts boxes
+                "goal_toward_robot": bool(goal[0] < obj[0, 0]),
+                "hand_at_box_end": float((hand_box[-TAIL:] < reach_radius).mean()),
+                "hand_box_end": float(hand_box[-TAIL:].mean()),
+                "joint_speed_end": float(np.abs(dq[-TAIL:]).mean()),
+                "stalled_step": float(np.argmax(progress >= STALLED * progress[-1])) if progress[-1] > 0 else np.nan,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def outcomes(table: pd.DataFrame) -> pd.DataFrame:
+    """Per outcome (OUTCOMES' order, those that occur): episodes, their share, and medians of the rest."""
+    groups = table.groupby("outcome")
+    summary = pd.DataFrame(
+        {
+            "episodes": groups.size(),
+            "share": groups.size() / len(table),
+            "starts_beyond": groups["starts_beyond"].sum(),
+            "goal_toward_robot": groups["goal_toward_robot"].sum(),
+            "start_to_goal": groups["start_to_goal"].median(),
+            "end_to_goal": groups["end_to_goal"].median(),
+            "hand_at_box_end": groups["hand_at_box_end"].median(),
+            "joint_speed_end": groups["joint_speed_end"].median(),
+            "stalled_step": groups["stalled_step"].median(),
+        }
+    )
+    return summary.reindex([o for o in OUTCOMES if o in summary.index])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dirs", type=Path, nargs="+", help="push run folders with eval_sim.parquet and config.yaml")
+    parser.add_argument("--label", default="", help="a name for the runs, copied into every line")
+    args = parser.parse_args()
+    for run in args.run_dirs:
+        for name in ("eval_sim.parquet", "config.yaml"):
+            if not (run / name).is_file():
+                parser.error(f"{run / name} does not exist; give a push run folder that has run eval_sim")
+    for run in args.run_dirs:
+        task = OmegaConf.load(run / "config.yaml").task
+        if task.name != "push":
+            parser.error(f"{run} is a {task.name} run; this script reads push runs")
+        table = episodes(pd.read_parquet(run / "eval_sim.parquet"), task.rewards.exact_epsilon, task.object_high[0])
+        for outcome, row in outcomes(table).iterrows():
+            values = {k: None if pd.isna(v) else round(float(v), 4) for k, v in row.items()}
+            values |= {k: int(row[k]) for k in ("episodes", "starts_beyond", "goal_toward_robot")}
+            print(json.dumps({"run": str(run), "label": args.label, "outcome": outcome} | values))
+
+
+if __name__ == "__main__":
+    main()
