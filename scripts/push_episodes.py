@@ -1,6 +1,7 @@
 """How a push run's evaluation episodes end, from its eval_sim.parquet: each episode in one outcome,
 and for each outcome how far the box started and ended from its goal, whether the hand held at the box
-at the end, and when the box stopped moving. Look at these before changing the recipe.
+at the end and where (behind the box, pushing toward the goal, or beside or in front of it), and when
+the box stopped moving. Look at these before changing the recipe.
 
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
@@ -38,6 +39,10 @@ def episodes(evaluation: pd.DataFrame, reach_radius: float, object_high_x: float
         dq = steps[[c for c in steps.columns if c.startswith("dq_")]].to_numpy()
         to_goal = np.linalg.norm(obj[:, :2] - goal, axis=1)
         hand_box = np.linalg.norm(ee - obj, axis=1)
+        hand_to_box, box_to_goal = obj[-TAIL:, :2] - ee[-TAIL:, :2], goal - obj[-TAIL:, :2]
+        behind = np.sum(hand_to_box * box_to_goal, axis=1) / np.maximum(
+            np.linalg.norm(hand_to_box, axis=1) * np.linalg.norm(box_to_goal, axis=1), 1e-12
+        )
         progress = to_goal[0] - to_goal
         success, moved = bool(steps["success"].iloc[-1]), float(np.linalg.norm(obj[-1, :2] - obj[0, :2]))
         if success:
@@ -62,6 +67,7 @@ def episodes(evaluation: pd.DataFrame, reach_radius: float, object_high_x: float
                 "hand_at_box_end": float((hand_box[-TAIL:] < reach_radius).mean()),
                 "hand_box_end": float(hand_box[-TAIL:].mean()),
                 "joint_speed_end": float(np.abs(dq[-TAIL:]).mean()),
+                "hand_behind_end": float(np.median(behind)),  # cosine of hand-to-box against box-to-goal: 1 behind
                 "stalled_step": float(np.argmax(progress >= STALLED * progress[-1])) if progress[-1] > 0 else np.nan,
             }
         )
@@ -81,6 +87,7 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
             "end_to_goal": groups["end_to_goal"].median(),
             "hand_at_box_end": groups["hand_at_box_end"].median(),
             "joint_speed_end": groups["joint_speed_end"].median(),
+            "hand_behind_end": groups["hand_behind_end"].median(),
             "stalled_step": groups["stalled_step"].median(),
         }
     )

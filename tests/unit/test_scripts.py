@@ -122,6 +122,7 @@ def test_push_episodes_names_how_each_episode_ended():
     assert table["outcome"].tolist() == ["success", "never reached", "box still", "closer, not in", "moved away"]
     assert table["starts_beyond"].tolist() == [False, False, True, False, False]
     assert table.loc[3, "end_to_goal"] == pytest.approx(0.05) and table.loc[3, "hand_at_box_end"] == 1.0
+    assert table.loc[3, "hand_behind_end"] == pytest.approx(1.0)  # the hand on the side away from the goal
     assert table.loc[3, "stalled_step"] == pytest.approx(27, abs=1)  # 90% of its progress by about step 27 of 30
     assert pd.isna(table.loc[4, "stalled_step"])  # no progress toward the goal
     summary = module.outcomes(table)
