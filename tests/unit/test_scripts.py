@@ -248,3 +248,38 @@ def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
     assert "Study b:" in table and "| **1** " in table and "| **0** " in table  # b's only trial is its best
     header = table.splitlines()[2]
     assert all(column in header for column in ("objective", "SR jv", "lr", "epochs")) and "0.001" in table
+
+
+def test_push_policy_contacts_summarises_contacts_per_phase_and_world():
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from push_policy_contacts import by_phase, by_world, contact_kind
+
+    assert contact_kind(np.array([0.0, 0.3, -0.95])) == "top" and contact_kind(np.array([1.0, 0.0, 0.2])) == "side"
+    steps, n = 300, 2
+    kind = np.full((steps, n), "none", dtype=object)
+    kind[100:, 0] = "top"  # world 0 drags from above from step 100 on, world 1 pushes a side
+    kind[100:200, 1] = "side"
+    geom = np.where(kind == "none", "", "fingers_collision").astype(object)
+    to_goal = np.tile(np.linspace(0.2, 0.1, steps)[:, None], (1, n))  # both halve their distance...
+    to_goal[200:, 1] = 0.02  # ...and world 1 ends at its goal
+    travel = np.zeros((steps, n))
+    travel[100:, :] = 0.001
+    record = {
+        "kind": kind,
+        "geom": geom,
+        "travel": travel,
+        "to_goal": to_goal,
+        "hand_box_xy": np.full((steps, n), 0.01),
+    }
+    phases = by_phase(Path("run"), record)
+    assert [p["phase"] for p in phases] == [[0, 50], [50, 100], [100, 150], [150, 300]]
+    assert phases[0]["contact"] == 0.0 and phases[2]["contact"] == 1.0 and phases[2]["top"] == 0.5
+    assert phases[2]["geoms"] == {"fingers_collision": 100} and phases[3]["box_travel_none"] == pytest.approx(
+        1 / 3, abs=1e-3
+    )
+    worlds = by_world(Path("run"), record, success_epsilon=0.05, half_size=0.03)
+    assert [w["outcome"] for w in worlds] == ["stalled", "success"]
+    assert worlds[0]["stalled_step"] == 270 and worlds[0]["after"] == {"top": 30, "side": 0, "none": 0}
+    assert worlds[0]["hand_over_box_after"] == 1.0
