@@ -12,8 +12,8 @@ geoms: contacts per robot geom; box_travel_*: the share of the box's horizontal 
 during top, side and no contact (contacts are sampled at the policy rate, after each step's two physics
 substeps, so a box that slides on or is touched between samples counts as "none"); box_to_goal: the
 median box-to-goal distance at the phase's end (m). With --per-world, one line per world instead
-(by_world): its outcome, when its box stalled, the contacts before and after, and whether the hand
-stayed over the box.
+(by_world): its outcome, the box's friction on the table and its mass as randomised, when the box
+stalled, the contacts before and after, and whether the hand stayed over the box.
 
     python bench/push_policy_contacts.py outputs/runs/push/cp/seed0
     python bench/push_policy_contacts.py outputs/runs/push/cp/seed0 --per-world   # one line per world
@@ -63,7 +63,8 @@ def replay(run: Path, n: int, seed: int) -> dict[str, np.ndarray]:
     """The run's deterministic policy for one fresh episode in each of n worlds: per policy step and
     world (arrays of shape (steps, n)) the contact kind ("top", "side", "none"), the robot geom that
     touches ("" for none), the box's horizontal travel in the step (m), its distance to the goal (m)
-    and the tool centre point's horizontal distance to the box's centre (m)."""
+    and the tool centre point's horizontal distance to the box's centre (m); per world (n,) the
+    friction coefficient of the box's contact with the table and the box's mass (kg), as randomised."""
     cfg = validate(OmegaConf.load(run / "config.yaml"))
     env = make_sim_env(cfg, n, seed)
     policy = load_policy(cfg, run)
@@ -88,8 +89,23 @@ def replay(run: Path, n: int, seed: int) -> dict[str, np.ndarray]:
             touch = robot_box_contact(model, data, box, robot)
             if touch:
                 kind[t, world], geom[t, world] = touch
+    friction, mass = env.backend.batch.expanded("geom_friction"), env.backend.batch.expanded("body_mass")
+    table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table")
+    box_friction = model.geom_friction[box, 0] if friction is None else friction[:, box, 0]
+    # MuJoCo's contact takes the larger of the two geoms' coefficients: what holds the box on the table
+    table_friction = np.maximum(box_friction, model.geom_friction[table, 0]) * np.ones(n)
+    body = model.geom_bodyid[box]
+    box_mass = (model.body_mass[body] if mass is None else mass[:, body]) * np.ones(n)
     env.close()
-    return {"kind": kind, "geom": geom, "travel": travel, "to_goal": to_goal, "hand_box_xy": hand_over}
+    return {
+        "kind": kind,
+        "geom": geom,
+        "travel": travel,
+        "to_goal": to_goal,
+        "hand_box_xy": hand_over,
+        "table_friction": table_friction,
+        "box_mass": box_mass,
+    }
 
 
 def by_phase(run: Path, steps: dict[str, np.ndarray]) -> list[dict]:
@@ -144,6 +160,8 @@ def by_world(run: Path, steps: dict[str, np.ndarray], success_epsilon: float, ha
                 "world": world,
                 "outcome": outcome,
                 "box_to_goal": round(float(to_goal[-1]), 4),
+                "table_friction": round(float(steps["table_friction"][world]), 3),
+                "box_mass": round(float(steps["box_mass"][world]), 3),
                 "stalled_step": stall,
                 "before": {k: int((before == k).sum()) for k in ("top", "side", "none")},
                 "after": {k: int((after == k).sum()) for k in ("top", "side", "none")},

@@ -272,6 +272,8 @@ def test_push_policy_contacts_summarises_contacts_per_phase_and_world():
         "travel": travel,
         "to_goal": to_goal,
         "hand_box_xy": np.full((steps, n), 0.01),
+        "table_friction": np.array([0.7, 0.5]),
+        "box_mass": np.array([0.5, 0.2]),
     }
     phases = by_phase(Path("run"), record)
     assert [p["phase"] for p in phases] == [[0, 50], [50, 100], [100, 150], [150, 300]]
@@ -282,4 +284,4 @@ def test_push_policy_contacts_summarises_contacts_per_phase_and_world():
     worlds = by_world(Path("run"), record, success_epsilon=0.05, half_size=0.03)
     assert [w["outcome"] for w in worlds] == ["stalled", "success"]
     assert worlds[0]["stalled_step"] == 270 and worlds[0]["after"] == {"top": 30, "side": 0, "none": 0}
-    assert worlds[0]["hand_over_box_after"] == 1.0
+    assert worlds[0]["hand_over_box_after"] == 1.0 and worlds[0]["table_friction"] == 0.7
