@@ -11,7 +11,9 @@ object_low: [0.4, -0.15]    # m, object start area (x, y); starting boxes anywhe
 object_high: [0.6, 0.15]    # worse (jv 15%, cp 57% in eval_sim at 6M; docs/learning.md, push item 11)
 object_half_size: 0.03      # m, half the box's edge (the scene's box)
 min_goal_distance: 0.1      # m, goals at least this far from the object's start
-max_eval_distance: 0.1      # m, evaluation resets the object once it is this far outside the goal area
+max_eval_distance: 0.0      # m, evaluation resets the object once it is this far outside the goal area: 0, the paper's
+                            # "outside of the predefined area" (0.1 kept boxes up to 10 cm beyond it, where none of
+                            # jv's 21 such starts in 108 succeeded; docs/learning.md, push item 19)
 chain_episodes: false       # training: each box starts where its last episode left it, by the evaluation's rule
                             # (on: cp 31% in eval_sim at 6M, against 54% off; docs/learning.md, push item 11)
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
