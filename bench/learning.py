@@ -11,7 +11,9 @@ chained episodes with the paper's reset rule, 4 in each of 27 worlds; rows befor
 recorded judged push on 27 episodes, one a world, none chained), final_distance_cm the median over those episodes of the distance to the goal at
 their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
 from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
-stochastic policy (`curve: success`, no periodic push evaluation exists). null: never reached.
+stochastic policy (`curve: success`, no periodic push evaluation exists) averaged per 0.25M frames, as in curve_points
+(an iteration ends about 14 push episodes, so one iteration's rate crosses 80% by chance; rows before 2026-12-22 read
+single iterations, and the renderer reads theirs from curve_points: frames_to). null: never reached.
 Push's chained episodes break down (push_breakdown) into each world's first episode (unchained, as
 training starts them: sr_first), and the episodes whose box started inside or outside the area training
 starts boxes in (task.object_low/high; starts_outside of them); train_success_last is the training
@@ -90,7 +92,7 @@ def setup_ids(cfg) -> frozenset[str]:
 
 
 def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | None, float | None]:
-    """Frames and seconds at the first iteration whose `column` is >= level."""
+    """Frames and seconds at the first row (an iteration, or a bin of binned()) whose `column` is >= level."""
     reached = log[log[column] >= level]
     if reached.empty:
         return None, None
@@ -102,16 +104,37 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
 CURVE_BIN = 250_000
 
 
-def curve_points(log: pd.DataFrame, column: str, binned: bool) -> list[list]:
+def binned(log: pd.DataFrame, column: str) -> pd.DataFrame:
+    """train.csv's graded `column` as its mean over each CURVE_BIN frames, with the frames and seconds at
+    the bin's end."""
+    graded = log.dropna(subset=[column])
+    bins = (graded["frames"] - 1) // CURVE_BIN
+    return graded.groupby(bins).agg(frames=("frames", "max"), seconds=("seconds", "max"), **{column: (column, "mean")})
+
+
+def curve_points(log: pd.DataFrame, column: str, per_bin: bool) -> list[list]:
     """[[frames, value], ...] of train.csv's `column`: each graded iteration, or the mean over each
     CURVE_BIN frames (at the bin's end), so a row carries its learning curve in a few dozen points."""
-    graded = log.dropna(subset=[column])
-    if binned:
-        bins = (graded["frames"] - 1) // CURVE_BIN
-        graded = (
-            graded.groupby(bins).agg(frames=("frames", "max"), value=(column, "mean")).rename(columns={"value": column})
-        )
+    graded = binned(log, column) if per_bin else log.dropna(subset=[column])
     return [[int(f), round(float(v), 4)] for f, v in zip(graded["frames"], graded[column])]
+
+
+def frames_to(row: dict, level: float) -> int | None:
+    """A row's frames to `level` on its learning curve: reach's stored frames_to_80/95 (grid evaluations);
+    push's first curve_points bin at or above it (new rows store the same; older ones read single iterations)."""
+    if row["task"] == "reach":
+        value = row.get(f"frames_to_{round(100 * level)}")
+        return None if value is None or pd.isna(value) else int(value)
+    points = row.get("curve_points")
+    if not isinstance(points, list):
+        return None
+    return next((int(frames) for frames, value in points if value >= level), None)
+
+
+def with_frames_to(rows: pd.DataFrame) -> pd.DataFrame:
+    """learning.jsonl's rows with frames_to_80 and frames_to_95 read by frames_to, one rule for old and new rows."""
+    records = rows.to_dict("records")
+    return rows.assign(**{f"frames_to_{p}": [frames_to(r, p / 100) for r in records] for p in (80, 95)})
 
 
 def measure(
@@ -143,7 +166,7 @@ def measure(
     evaluation = pd.read_parquet(run_dir / "eval_sim.parquet")
     log = pd.read_csv(run_dir / "train.csv")
     curve = "sr_grid" if task == "reach" else "success"
-    graded = log.dropna(subset=[curve])
+    graded = log.dropna(subset=[curve]) if task == "reach" else binned(log, curve)
     to_80, to_95 = first_reaching(graded, curve, 0.8), first_reaching(graded, curve, 0.95)
     row = {
         "task": task,
@@ -157,7 +180,7 @@ def measure(
         "frames_to_95": to_95[0],
         "seconds_to_95": to_95[1],
         "curve": curve,
-        "curve_points": curve_points(log, curve, binned=task != "reach"),
+        "curve_points": curve_points(log, curve, per_bin=task != "reach"),
         "frames": int(log["frames"].iloc[-1]),
         "seconds": round(float(log["seconds"].iloc[-1]), 1),
         "frames_per_s": round(float(log["frames"].iloc[-1] / log["seconds"].iloc[-1])),

@@ -24,7 +24,7 @@ import seaborn as sns  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from learning import OUT, setup_ids  # noqa: E402
+from learning import OUT, setup_ids, with_frames_to  # noqa: E402
 
 from pipeline.compose import compose_config  # noqa: E402
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES  # noqa: E402
@@ -58,7 +58,9 @@ def main() -> None:
     parser.add_argument("--values", nargs="+", default=["fp32", "bf16"])
     parser.add_argument("--out", default=None, help="the PNG to write (default: print the summary only)")
     args = parser.parse_args()
-    rows = pd.DataFrame([json.loads(line) for line in OUT.read_text().splitlines() if line.startswith("{")])
+    rows = with_frames_to(
+        pd.DataFrame([json.loads(line) for line in OUT.read_text().splitlines() if line.startswith("{")])
+    )
     runs = matching_rows(rows, args.task, args.spaces, args.key, args.values)
     if runs.empty:
         raise SystemExit(f"no {args.task} rows of {args.spaces} at today's defaults with {args.key} in {args.values}")

@@ -40,7 +40,14 @@ def load(name: str) -> pd.DataFrame | None:
     if not path.exists():
         return None
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.startswith("{")]
-    return pd.DataFrame(rows) if rows else None
+    if not rows:
+        return None
+    if name == "learning":  # push's frames to 80/95% from its binned curve, for rows of before it was stored so
+        sys.path.insert(0, str(ROOT / "bench"))
+        from learning import with_frames_to
+
+        return with_frames_to(pd.DataFrame(rows))
+    return pd.DataFrame(rows)
 
 
 def _fractions(df: pd.DataFrame, column: str) -> pd.DataFrame:

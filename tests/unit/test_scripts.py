@@ -224,6 +224,23 @@ def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_a
     assert out["train_success_last"] == 0.6  # the iterations after 500k frames: 0.5 and 0.7
 
 
+def test_push_frames_to_a_level_are_read_per_bin_not_from_one_lucky_iteration():
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import binned, curve_points, first_reaching, frames_to
+
+    # Bin 1 (0-250k frames) has one iteration at 0.9 but averages 0.45; bin 2 averages 0.85.
+    frames = [50_000, 100_000, 200_000, 250_000, 300_000, 400_000, 500_000]
+    log = pd.DataFrame({"frames": frames, "seconds": [f / 1000 for f in frames]})
+    log["success"] = [0.0, 0.9, 0.4, 0.5, 0.8, 0.9, 0.85]
+    assert first_reaching(log, "success", 0.8) == (100_000, 100.0)  # what single iterations said
+    assert first_reaching(binned(log, "success"), "success", 0.8) == (500_000, 500.0)
+    row = {"task": "push", "curve_points": curve_points(log, "success", per_bin=True), "frames_to_80": 100_000}
+    assert frames_to(row, 0.8) == 500_000 and frames_to(row, 0.95) is None
+    assert frames_to({"task": "reach", "frames_to_95": 40_000.0}, 0.95) == 40_000
+
+
 def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
     import pandas as pd
 
