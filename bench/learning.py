@@ -12,7 +12,7 @@ recorded judged push on 27 episodes, one a world, none chained), final_distance_
 their end (the hand's for reach, the box's for push). The frames/seconds to 80% and 95% are read
 from train.csv: for reach the periodic grid evaluation (`curve: sr_grid`), for push the training episodes' success with the
 stochastic policy (`curve: success`, no periodic push evaluation exists) averaged per 0.25M frames, as in curve_points
-(an iteration ends about 14 push episodes, so one iteration's rate crosses 80% by chance; rows before 2026-12-22 read
+(an iteration ends about 14 push episodes, so one iteration's rate crosses 80% by chance; rows of commits up to ea6f3e4 read
 single iterations, and the renderer reads theirs from curve_points: frames_to). null: never reached.
 Push's chained episodes break down (push_breakdown) into each world's first episode (unchained, as
 training starts them: sr_first), and the episodes whose box started inside or outside the area training
