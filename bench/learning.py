@@ -109,6 +109,11 @@ def binned(log: pd.DataFrame, column: str) -> pd.DataFrame:
     the bin's end."""
     graded = log.dropna(subset=[column])
     bins = (graded["frames"] - 1) // CURVE_BIN
+    # A last bin that spans under half of CURVE_BIN (a run's final iteration or few) joins the one before,
+    # so no curve ends on a mean of a handful of episodes.
+    last = bins.max()
+    if last > 0 and graded["frames"].max() - last * CURVE_BIN < CURVE_BIN // 2:
+        bins = bins.where(bins < last, last - 1)
     return graded.groupby(bins).agg(frames=("frames", "max"), seconds=("seconds", "max"), **{column: (column, "mean")})
 
 
@@ -128,7 +133,15 @@ def frames_to(row: dict, level: float) -> int | None:
     points = row.get("curve_points")
     if not isinstance(points, list):
         return None
-    return next((int(frames) for frames, value in points if value >= level), None)
+    return next((int(frames) for frames, value in full_bins(points) if value >= level), None)
+
+
+def full_bins(points: list[list]) -> list[list]:
+    """A push row's curve_points without a last point under half of CURVE_BIN after the one before: rows
+    written before binned() merged a short last bin end on one iteration (about 14 episodes)."""
+    if len(points) > 1 and points[-1][0] - points[-2][0] < CURVE_BIN // 2:
+        return points[:-1]
+    return points
 
 
 def with_frames_to(rows: pd.DataFrame) -> pd.DataFrame:

@@ -241,6 +241,26 @@ def test_push_frames_to_a_level_are_read_per_bin_not_from_one_lucky_iteration():
     assert frames_to({"task": "reach", "frames_to_95": 40_000.0}, 0.95) == 40_000
 
 
+def test_a_push_curve_does_not_end_on_its_last_iteration_alone():
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import CURVE_BIN, binned, curve_points, frames_to
+
+    # A run of 2 bins and one iteration more (as 6,000,640 frames ends past 24 bins of 250k): that last
+    # iteration's lucky 0.9 joins the bin before instead of standing as a curve point of its own.
+    frames = [CURVE_BIN // 2, CURVE_BIN, 3 * CURVE_BIN // 2, 2 * CURVE_BIN, 2 * CURVE_BIN + 4096]
+    log = pd.DataFrame({"frames": frames, "seconds": [f / 1000 for f in frames], "success": [0.1, 0.2, 0.5, 0.6, 0.9]})
+    points = curve_points(log, "success", per_bin=True)
+    assert [f for f, _ in points] == [CURVE_BIN, 2 * CURVE_BIN + 4096]
+    assert points[-1][1] == round((0.5 + 0.6 + 0.9) / 3, 4)
+    assert binned(log.iloc[:4], "success")["frames"].tolist() == [CURVE_BIN, 2 * CURVE_BIN]  # full bins stay
+    # Rows stored before the merge end on the lone iteration; frames_to skips that point.
+    stored = {"task": "push", "curve_points": [[CURVE_BIN, 0.15], [2 * CURVE_BIN, 0.55], [2 * CURVE_BIN + 4096, 0.9]]}
+    assert frames_to(stored, 0.8) is None
+    assert frames_to({**stored, "curve_points": stored["curve_points"][:2]}, 0.5) == 2 * CURVE_BIN
+
+
 def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
     import pandas as pd
 
