@@ -122,6 +122,7 @@ D327619_VALUES = {
         "task.ppo.minibatches=4",
         "task.network=[1024,1024,512,256,128]",
         "task.ppo.epochs=5",
+        "task.max_eval_distance=0.1",  # ea6f3e4: the paper's reset rule; training reads it only when chained
     ],
 }
 #: The same for the spaces' own values changed since.
