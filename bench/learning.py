@@ -102,6 +102,8 @@ def first_reaching(log: pd.DataFrame, column: str, level: float) -> tuple[int | 
 
 #: Push's training success is binned over this many frames for the row's curve (reach: every grid evaluation).
 CURVE_BIN = 250_000
+#: A last bin spanning fewer frames than this is too short to stand as a point of its own.
+SHORT_BIN = CURVE_BIN // 2
 
 
 def binned(log: pd.DataFrame, column: str) -> pd.DataFrame:
@@ -109,10 +111,10 @@ def binned(log: pd.DataFrame, column: str) -> pd.DataFrame:
     the bin's end."""
     graded = log.dropna(subset=[column])
     bins = (graded["frames"] - 1) // CURVE_BIN
-    # A last bin that spans under half of CURVE_BIN (a run's final iteration or few) joins the one before,
-    # so no curve ends on a mean of a handful of episodes.
+    # A last bin that spans under SHORT_BIN (a run's final iteration or few) joins the one before, so no
+    # curve ends on a mean of a handful of episodes.
     last = bins.max()
-    if last > 0 and graded["frames"].max() - last * CURVE_BIN < CURVE_BIN // 2:
+    if last > 0 and graded["frames"].max() - last * CURVE_BIN < SHORT_BIN:
         bins = bins.where(bins < last, last - 1)
     return graded.groupby(bins).agg(frames=("frames", "max"), seconds=("seconds", "max"), **{column: (column, "mean")})
 
@@ -130,16 +132,17 @@ def frames_to(row: dict, level: float) -> int | None:
     if row["task"] == "reach":
         value = row.get(f"frames_to_{round(100 * level)}")
         return None if value is None or pd.isna(value) else int(value)
+    points = curve_of(row)
+    return None if points is None else next((int(frames) for frames, value in points if value >= level), None)
+
+
+def curve_of(row) -> list[list] | None:
+    """A row's curve_points (None if it has none); for push without a last point under SHORT_BIN after the
+    one before, as rows written before binned() merged a short last bin end on one iteration."""
     points = row.get("curve_points")
     if not isinstance(points, list):
         return None
-    return next((int(frames) for frames, value in full_bins(points) if value >= level), None)
-
-
-def full_bins(points: list[list]) -> list[list]:
-    """A push row's curve_points without a last point under half of CURVE_BIN after the one before: rows
-    written before binned() merged a short last bin end on one iteration (about 14 episodes)."""
-    if len(points) > 1 and points[-1][0] - points[-2][0] < CURVE_BIN // 2:
+    if row["task"] == "push" and len(points) > 1 and points[-1][0] - points[-2][0] < SHORT_BIN:
         return points[:-1]
     return points
 

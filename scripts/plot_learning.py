@@ -24,7 +24,7 @@ import seaborn as sns  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
-from learning import OUT, full_bins, setup_ids, with_frames_to  # noqa: E402
+from learning import OUT, curve_of, setup_ids, with_frames_to  # noqa: E402
 
 from pipeline.compose import compose_config  # noqa: E402
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES  # noqa: E402
@@ -45,8 +45,7 @@ def matching_rows(rows: pd.DataFrame, task: str, spaces: list[str], key: str, va
 def long_curves(runs: pd.DataFrame) -> pd.DataFrame:
     pieces = []
     for _, run in runs.dropna(subset=["curve_points"]).iterrows():
-        curve = run["curve_points"] if run["task"] == "reach" else full_bins(run["curve_points"])
-        points = pd.DataFrame(curve, columns=["frames", "success"])
+        points = pd.DataFrame(curve_of(run), columns=["frames", "success"])
         pieces.append(points.assign(action_space=run["action_space"], seed=run["seed"], value=run["value"]))
     return pd.concat(pieces, ignore_index=True) if pieces else pd.DataFrame()
 

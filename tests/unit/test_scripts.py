@@ -245,7 +245,7 @@ def test_a_push_curve_does_not_end_on_its_last_iteration_alone():
     import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
-    from learning import CURVE_BIN, binned, curve_points, frames_to
+    from learning import CURVE_BIN, binned, curve_of, curve_points, frames_to
 
     # A run of 2 bins and one iteration more (as 6,000,640 frames ends past 24 bins of 250k): that last
     # iteration's lucky 0.9 joins the bin before instead of standing as a curve point of its own.
@@ -259,6 +259,8 @@ def test_a_push_curve_does_not_end_on_its_last_iteration_alone():
     stored = {"task": "push", "curve_points": [[CURVE_BIN, 0.15], [2 * CURVE_BIN, 0.55], [2 * CURVE_BIN + 4096, 0.9]]}
     assert frames_to(stored, 0.8) is None
     assert frames_to({**stored, "curve_points": stored["curve_points"][:2]}, 0.5) == 2 * CURVE_BIN
+    # Reach's points are its grid evaluations, however close: none is dropped.
+    assert curve_of({**stored, "task": "reach"}) == stored["curve_points"]
 
 
 def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
