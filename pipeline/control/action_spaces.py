@@ -32,6 +32,11 @@ from pipeline.errors import ConfigError
 from pipeline.robot.kinematics import EndEffectorState
 from pipeline.robot.limits import CARTESIAN, JOINT, N_JOINTS, Q_DEFAULT
 
+try:  # the clip ufunc that ndarray.clip calls after its Python layer (a few microseconds a call at N = 1)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - another numpy layout: the public function, same results
+    _clip = np.clip
+
 CommandMode = Literal["position", "velocity", "torque"]
 Domain = Literal["joint", "cartesian"]
 Order = Literal["position", "velocity", "torque"]
@@ -189,7 +194,7 @@ class BaseSpace:
     def scale(self, a: np.ndarray) -> np.ndarray:
         """s(a): [-1, 0] linearly onto [v_min, centre], [0, 1] onto [centre, v_max]."""
         centre, above, below = self._scale_parts()
-        a = np.asarray(a).clip(-1.0, 1.0)
+        a = _clip(np.asarray(a), -1.0, 1.0)
         # Where the centre halves the limits (above == below), np.where would pick the same slope either way.
         return centre + a * (above if below is None else np.where(a >= 0, above, below))
 

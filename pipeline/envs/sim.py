@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import repeat
+from operator import le
 
 import mujoco
 import numpy as np
@@ -135,7 +137,7 @@ class SimBackend:
         if self.n_worlds == 1:
             qvel = self.qvel[0].tolist()
             stable = all(map(math.isfinite, self.qpos[0].tolist())) and all(map(math.isfinite, qvel))
-            return np.array([not (stable and all(abs(v) <= self.max_joint_speed for v in qvel[:N_JOINTS]))])
+            return np.array([not (stable and all(map(le, map(abs, qvel[:N_JOINTS]), repeat(self.max_joint_speed))))])
         # Array methods, not np.all: their Python layer costs more than the test itself at small N.
         stable = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         stable &= (np.abs(self.qvel[:, :N_JOINTS]) <= self.max_joint_speed).all(axis=1)

@@ -133,11 +133,21 @@ class RewardTerms:
         self.q_min, self.q_max = np.asarray(JOINT.q_min, float).tolist(), np.asarray(JOINT.q_max, float).tolist()
 
     def __call__(self, s, a, a_previous) -> dict[str, np.ndarray]:
+        return self.reward_terms_and_sum(s, a, a_previous)[0]
+
+    def reward_terms_and_sum(self, s, a, a_previous) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Task.reward_terms_and_sum: the terms and the reward, their sum, added as sum() adds the arrays
+        (0 + the first, then each next one in order)."""
         if self._terms is None or type(s.q) is not np.ndarray or s.q.shape != (1, 7) or a.shape[0] != 1:
-            return self.task.reward_terms(s, a, a_previous)
+            return self.task.reward_terms_and_sum(s, a, a_previous)
         terms = self._terms(s, a, a_previous)
-        values = np.array(list(terms.values()))[:, None]  # one array, a (1,) view of it per term
-        return dict(zip(terms, values))
+        floats = list(terms.values())
+        total = 0.0
+        for value in floats:
+            total += value
+        floats.append(total)
+        values = np.array(floats)[:, None]  # one array, a (1,) view of it per term and for the sum
+        return dict(zip(terms, values)), values[-1]
 
     def _reach(self, s, a, a_previous) -> dict[str, float]:
         k, d = self.task.scales, self.task.task_distance(s).item()

@@ -71,7 +71,12 @@ class Task:
         raise NotImplementedError
 
     def reward(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> np.ndarray:
-        return sum(self.reward_terms(s, a, a_previous).values())
+        return self.reward_terms_and_sum(s, a, a_previous)[1]
+
+    def reward_terms_and_sum(self, s: WorldState, a: np.ndarray, a_previous: np.ndarray) -> tuple[dict, np.ndarray]:
+        """reward_terms() and the reward, their sum (added in reward_names' order)."""
+        terms = self.reward_terms(s, a, a_previous)
+        return terms, sum(terms.values())
 
     def success(self, s: WorldState) -> np.ndarray:
         return self.task_distance(s) < self.success_epsilon

@@ -7,7 +7,10 @@ training simulation and the real robot (twin, hardware).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from itertools import repeat
+from operator import lt
 
 import numpy as np
 
@@ -22,6 +25,10 @@ IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 # finite in float64 for a few steps (a box flung off at 1e10 m/s), but not within this bound, which
 # float32 (the policy's dtype) holds with room to spare.
 OBSERVATION_BOUND = 1e6
+# One world's flag, (1,) bool, read-only: shared by every step of a single env (a new array costs more than the test).
+_FLAG = (np.array([False]), np.array([True]))
+for _flag in _FLAG:
+    _flag.flags.writeable = False
 
 
 @dataclass
@@ -91,9 +98,9 @@ class PandaVecEnv:
         # The constraint flags' function (metrics.constraint_violations' signature and results); the
         # single Gymnasium env sets envs/single.py's, the same flags at a fraction of the cost for N = 1.
         self.constraint_violations = metrics.constraint_violations
-        # The reward terms' function (Task.reward_terms' signature and results); the single env sets
-        # envs/single.py's RewardTerms, which computes them for one world on Python floats.
-        self.reward_terms = task.reward_terms
+        # The reward terms' function and their sum (Task.reward_terms_and_sum's signature and results); the
+        # single env sets envs/single.py's RewardTerms, which computes them for one world on Python floats.
+        self.reward_terms_and_sum = task.reward_terms_and_sum
         self.fb: Feedback | None = None  # the feedback measured at the end of the last step or reset
         self._fresh = np.ones(n, bool)
         self.unstable_total = 0  # worlds reset because their physics blew up, since construction
@@ -171,8 +178,7 @@ class PandaVecEnv:
         ticks, unstable = self.backend.step(command)
         next_fb = self._feedback()
         world = self._world(next_fb)
-        reward_terms = self.reward_terms(world, action, self.previous_action)
-        reward = sum(reward_terms.values())
+        reward_terms, reward = self.reward_terms_and_sum(world, action, self.previous_action)
         success = self.task.success(world)
         distance = self.task.task_distance(world)  # success's (computed once), before a reset moves a goal
         obs = self.task.observe(world)
@@ -203,7 +209,7 @@ class PandaVecEnv:
         done = self.steps >= self.episode_steps
         # A world that blew up ends its episode with the last finite observation and no reward, and is
         # reset at once so that no NaN ever reaches the policy or the learner.
-        unstable |= ~((np.abs(obs) < OBSERVATION_BOUND).all(axis=1) & np.isfinite(reward))  # NaN fails too
+        unstable |= self._out_of_bounds(obs, reward)
         # A box off the table ends its episode in a terminal state (no success, no bootstrap), flagged in
         # the step it leaves; its world stays as it is until the caller resets it, as at a time limit.
         if self.table is None:  # no box to lose
@@ -229,6 +235,15 @@ class PandaVecEnv:
         self.fb = next_fb
         self.obs = obs
         return StepResult(obs, reward, done, success, unstable, record, reward_terms, lost, distance)
+
+    def _out_of_bounds(self, obs: np.ndarray, reward: np.ndarray) -> np.ndarray:
+        """Worlds with an observation beyond OBSERVATION_BOUND or a reward not finite (NaN fails both), (N,)
+        bool. One world's on Python floats, where numpy's cost per call is most of the test's time
+        (tests/unit/test_single_world.py holds both equal)."""
+        if self.n_worlds == 1:
+            within = all(map(lt, map(abs, obs[0].tolist()), repeat(OBSERVATION_BOUND)))
+            return _FLAG[not (within and math.isfinite(reward[0]))]
+        return ~((np.abs(obs) < OBSERVATION_BOUND).all(axis=1) & np.isfinite(reward))
 
     # Checkpointing -------------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -130,9 +130,10 @@ class PandaEnv(gym.Env):
         self.vec = make_vec_env(self.config, 1, backend, constraints)
         # Bit-identical to the batched functions for one world, faster (tests/unit/test_single_world.py).
         self.vec.constraint_violations = ConstraintFlags()
-        self.vec.reward_terms = RewardTerms(self.vec.task)
+        self.vec.reward_terms_and_sum = RewardTerms(self.vec.task).reward_terms_and_sum
         self.observation_space, self.action_space = _spaces(self.vec)
         self._dim = self.vec.action_space.dim
+        self._reward_keys = tuple("reward_" + name for name in self.vec.task.reward_names)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """options: {"goal": (3,)} fixes the episode's goal, {"object": (3,)} push's box position (else
@@ -170,8 +171,7 @@ class PandaEnv(gym.Env):
             ee, obj = world.ee, world.obj
         if vec.task.has_object:
             info["ee_object_distance"] = float(np.linalg.norm(ee[0] - obj[0]))
-        for name, value in result.reward_terms.items():
-            info["reward_" + name] = float(value[0])
+        info.update(zip(self._reward_keys, map(np.ndarray.item, result.reward_terms.values())))
         return (
             result.obs[0].astype(np.float32),
             float(result.reward[0]),

@@ -127,7 +127,13 @@ def test_single_world_reward_terms_are_the_tasks_bit_for_bit(task_name):
             assert terms[name].shape == (1,) and terms[name].dtype == np.float64
             np.testing.assert_array_equal(terms[name], value, err_msg=name)
             assert np.signbit(terms[name]) == np.signbit(value), name
-        np.testing.assert_array_equal(sum(terms.values()), sum(expected.values()))
+        fast_terms, fast_sum = fast.reward_terms_and_sum(state, a, a_previous)
+        task_terms, task_sum = task.reward_terms_and_sum(state, a, a_previous)
+        assert fast_sum.shape == (1,) and fast_sum.dtype == np.float64
+        np.testing.assert_array_equal(fast_sum, task_sum)
+        np.testing.assert_array_equal(fast_sum, sum(expected.values()))
+        assert np.signbit(fast_sum) == np.signbit(task_sum)
+        assert list(fast_terms) == list(task_terms)
         exact_on += bool(expected["exact"][0] > 0)
     assert exact_on > 100  # the exact term seen on as well as off
     several = WorldState(
@@ -201,3 +207,22 @@ def test_one_worlds_stability_check_is_the_batched_one(task, tmp_path, monkeypat
             assert flag.shape == (1,) and flag.dtype == bool and flag[0] == expected[i], i
     finally:
         one.close(), many.close()
+
+
+def test_one_worlds_observation_bound_check_is_the_batched_one():
+    """PandaVecEnv._out_of_bounds on Python floats for one world flags what the array test flags for N."""
+    from types import SimpleNamespace
+
+    from pipeline.envs.vec_env import OBSERVATION_BOUND, PandaVecEnv
+
+    rng = np.random.default_rng(3)
+    obs = rng.uniform(-2, 2, (64, 33)) * np.where(rng.random((64, 1)) < 0.2, OBSERVATION_BOUND, 1.0)
+    reward = rng.uniform(-5, 5, 64)
+    for i, value in enumerate([np.nan, np.inf, -np.inf, OBSERVATION_BOUND, -OBSERVATION_BOUND] * 3):
+        (obs[i + 2] if i % 2 else reward[i + 2 : i + 3])[i % 33 if i % 2 else 0] = value
+    many, one = SimpleNamespace(n_worlds=64), SimpleNamespace(n_worlds=1)
+    expected = PandaVecEnv._out_of_bounds(many, obs, reward)
+    assert 0 < expected.sum() < 64
+    for i in range(64):
+        flag = PandaVecEnv._out_of_bounds(one, obs[i : i + 1], reward[i : i + 1])
+        assert flag.shape == (1,) and flag.dtype == bool and flag[0] == expected[i], i
