@@ -45,6 +45,8 @@ class ConstraintFlags:
         self.n_joints = len(self.q_min)
         self._bounds: dict[int, dict] = {}
         self._returned: dict | None = None  # the history the last call returned (see _history)
+        self._flags_returned: dict | None = None  # the flags the last call returned, and as bools (as_bools)
+        self._bools: list[bool] = []
         if CONSTRAINTS != (
             "joint_position",
             "joint_velocity",
@@ -89,8 +91,15 @@ class ConstraintFlags:
         flags.append(not all(map(lt, map(abs, taus), bound["tau"])))
         dtau = map(sub, tau_ext[j * (first + 1) :], tau_ext[j * first : j * t])
         flags.append(not all(map(le, map(abs, map(truediv, dtau, repeat(dt))), bound["dtau_max"])))
-        flags = {name: _FLAGS[flag] for name, flag in zip(CONSTRAINTS, flags)}  # CONSTRAINTS' order
-        return flags, self._history(dq_ext, tau_ext, ticks + t)
+        self._bools = flags
+        self._flags_returned = {name: _FLAGS[flag] for name, flag in zip(CONSTRAINTS, flags)}  # CONSTRAINTS' order
+        return self._flags_returned, self._history(dq_ext, tau_ext, ticks + t)
+
+    def as_bools(self, flags: dict) -> list[bool]:
+        """The flags as Python bools in CONSTRAINTS' order; those of the last call without converting them back."""
+        if flags is self._flags_returned:
+            return self._bools
+        return [bool(flags[name][0]) for name in CONSTRAINTS]
 
     def _history(self, dq_ext: list, tau_ext: list, ticks: int) -> dict:
         """metrics' history of this step (the last two ticks of dq, the last of tau, the ticks seen up to 2),

@@ -129,7 +129,7 @@ class PandaEnv(gym.Env):
         self.config = config if config is not None else env_config(task, action_space, dr, seed, overrides, single=True)
         self.vec = make_vec_env(self.config, 1, backend, constraints)
         # Bit-identical to the batched functions for one world, faster (tests/unit/test_single_world.py).
-        self.vec.constraint_violations = ConstraintFlags()
+        self.vec.constraint_violations = self._constraint_flags = ConstraintFlags()
         self.vec.reward_terms_and_sum = RewardTerms(self.vec.task).reward_terms_and_sum
         self.observation_space, self.action_space = _spaces(self.vec)
         self._dim = self.vec.action_space.dim
@@ -160,7 +160,7 @@ class PandaEnv(gym.Env):
         info = {"success": bool(result.success[0]), "unstable": bool(result.unstable[0]), "object_lost": terminated}
         record = result.record
         if "viol" in record:
-            flags = [bool(record["viol"][name][0]) for name in CONSTRAINTS]
+            flags = self._constraint_flags.as_bools(record["viol"])
             info["violation"] = any(flags)
             info.update(zip(VIOLATION_KEYS, flags))
             info["distance"] = float(result.distance[0])

@@ -75,6 +75,8 @@ def test_single_world_constraint_flags_are_metrics_flags(t):
             np.testing.assert_array_equal(flags_fast[name], flags_ref[name], err_msg=f"{name} at step {step}")
             assert flags_fast[name].dtype == bool and flags_fast[name].shape == (1,)
             counts[name] += int(flags_ref[name][0])
+        expected_bools = [bool(flags_ref[name][0]) for name in CONSTRAINTS]
+        assert fast.as_bools(flags_fast) == fast.as_bools(flags_ref) == expected_bools
         for key in ("dq", "tau", "ticks"):
             np.testing.assert_array_equal(history_fast[key], history_ref[key], err_msg=key)
             assert history_fast[key].dtype == history_ref[key].dtype
