@@ -22,7 +22,7 @@ network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no
                             # cp 54% -> 69%, a 6M run of jv 2622 -> 590 s (docs/learning.md, push item 12)
 torque_extra_layers: [1024, 1024]
 rewards:
-  distance: 1.0             # lambda_r, end effector to object
+  distance: 1.0             # lambda_r, end effector to the point push_approach_offset behind the object
   length_scale: 0.3         # sigma of r_dist (end effector to box): the hand starts 0.46-0.56 m away, where 0.1 is flat
   exact: 1.0
   exact_epsilon: 0.07       # end effector within this of the box's centre: a finger on any face of the box (3 cm + 2.2 cm) is in
@@ -32,7 +32,9 @@ rewards:
   limit: 0.1
   push: 5.0                 # scale of r_push, object to goal: at 2.0 hovering at the box paid more than pushing it (docs/learning.md)
   push_length_scale: 0.1    # sigma of r_push, m
-  push_approach_offset: 0.0 # m: r_dist and r_exact aim this far behind the box, away from the goal (0: its centre, the paper's)
+  push_approach_offset: 0.05 # m: r_dist and r_exact aim this far behind the box, away from the goal (0: its centre, the paper's);
+                            # at 0 the fingers dragged the box by its top face and pushes stalled 10-12 cm short: in eval_sim
+                            # jv s0 33% -> 55%, cp s1 54% -> 75%, jv s1 26% -> 55%, MI-dCP s0 18% -> 37% (docs/learning.md, push item 21)
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
 ppo:
