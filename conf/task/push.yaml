@@ -34,7 +34,7 @@ rewards:
   push_length_scale: 0.1    # sigma of r_push, m
   push_approach_offset: 0.05 # m: r_dist and r_exact aim this far behind the box, away from the goal (0: its centre, the paper's);
                             # at 0 the fingers dragged the box by its top face and pushes stalled 10-12 cm short: in eval_sim
-                            # jv s0 33% -> 55%, cp s1 54% -> 75%, jv s1 26% -> 55%, MI-dCP s0 18% -> 37% (docs/learning.md, push item 21)
+                            # jv s0 33% -> 55%, s1 26% -> 55%, cp s1 54% -> 75%, s0 71% -> 71%, MI-dCP s0 18% -> 37% (docs/learning.md, push item 21)
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
 ppo:
