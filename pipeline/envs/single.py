@@ -27,6 +27,13 @@ for _flag in _FLAGS + _TICKS:
     _flag.flags.writeable = False
 
 
+def out_of_bounds(obs: np.ndarray, reward: np.ndarray, bound: float) -> np.ndarray:
+    """PandaVecEnv._out_of_bounds for one world: an observation beyond bound or a reward not finite
+    (NaN fails both), as one of the shared (1,) flags."""
+    within = all(map(lt, map(abs, obs[0].tolist()), repeat(bound)))
+    return _FLAGS[not (within and math.isfinite(reward[0]))]
+
+
 class ConstraintFlags:
     """metrics.constraint_violations for one world: same arguments, flags and history."""
 

@@ -7,15 +7,13 @@ training simulation and the real robot (twin, hardware).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from itertools import repeat
-from operator import lt
 
 import numpy as np
 
 from pipeline import metrics
 from pipeline.control.action_spaces import ActionSpace, Feedback
+from pipeline.envs import single
 from pipeline.envs.table import Table
 from pipeline.envs.tasks import EpisodeStart, Task, WorldState
 from pipeline.robot.kinematics import PandaKinematics
@@ -25,10 +23,6 @@ IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 # finite in float64 for a few steps (a box flung off at 1e10 m/s), but not within this bound, which
 # float32 (the policy's dtype) holds with room to spare.
 OBSERVATION_BOUND = 1e6
-# One world's flag, (1,) bool, read-only: shared by every step of a single env (a new array costs more than the test).
-_FLAG = (np.array([False]), np.array([True]))
-for _flag in _FLAG:
-    _flag.flags.writeable = False
 
 
 @dataclass
@@ -241,8 +235,7 @@ class PandaVecEnv:
         bool. One world's on Python floats, where numpy's cost per call is most of the test's time
         (tests/unit/test_single_world.py holds both equal)."""
         if self.n_worlds == 1:
-            within = all(map(lt, map(abs, obs[0].tolist()), repeat(OBSERVATION_BOUND)))
-            return _FLAG[not (within and math.isfinite(reward[0]))]
+            return single.out_of_bounds(obs, reward, OBSERVATION_BOUND)
         return ~((np.abs(obs) < OBSERVATION_BOUND).all(axis=1) & np.isfinite(reward))
 
     # Checkpointing -------------------------------------------------------------------------------
