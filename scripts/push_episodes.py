@@ -1,14 +1,16 @@
 """How a push run's evaluation episodes end, from its eval_sim.parquet: each episode in one outcome,
 and for each outcome how far the box started and ended from its goal, whether the hand held at the box
-at the end and where (behind the box, pushing toward the goal, or beside or in front of it), and when
-the box stopped moving. Look at these before changing the recipe.
+at the end and where (behind the box, pushing toward the goal, or beside or in front of it; above its top
+face or below it), and when the box stopped moving. Look at these before changing the recipe.
 
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
 
 Outcomes, in this order (the first that applies): success; never reached (the hand never came within
 task.rewards.exact_epsilon of the box, where r_exact pays); box still (it moved less than 3 cm);
-closer, not in (it ended nearer its goal, not within task.success_epsilon); moved away.
+closer, not in (it ended nearer its goal, not within task.success_epsilon); moved away. "At the box" is
+within that radius of the point r_dist and r_exact aim at (task.rewards.push_approach_offset behind the
+box, rewards.approach_point).
 """
 
 from __future__ import annotations
@@ -21,24 +23,35 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from pipeline.envs.rewards import approach_point
+
 OUTCOMES = ("success", "never reached", "box still", "closer, not in", "moved away")
 STILL = 0.03  # m: a box that moved less than this in its episode was not pushed
 TAIL = 50  # steps: "at the end" is the mean over an episode's last TAIL steps
 STALLED = 0.9  # an episode's box stalled at the step by which it made this share of its progress to the goal
 
 
-def episodes(evaluation: pd.DataFrame, reach_radius: float, object_high_x: float) -> pd.DataFrame:
+def episodes(
+    evaluation: pd.DataFrame,
+    reach_radius: float,
+    object_high_x: float,
+    approach_offset: float = 0.0,
+    box_half_size: float = 0.03,
+) -> pd.DataFrame:
     """One row per episode of an eval_sim table (columns episode, step, success, ee_*, obj_*, goal_*, dq_*):
     its outcome (OUTCOMES), distances in m, and `stalled_step`, the step by which the box had made
-    STALLED of its progress toward the goal (NaN where it made none)."""
+    STALLED of its progress toward the goal (NaN where it made none). The hand is at the box within
+    reach_radius of the point approach_offset behind it (r_exact's radius and point)."""
     rows = []
     for episode, steps in evaluation.sort_values(["episode", "step"]).groupby("episode", sort=True):
         obj = steps[["obj_x", "obj_y", "obj_z"]].to_numpy()
         goal = steps[["goal_x", "goal_y"]].to_numpy()[0]
+        goal3 = steps[["goal_x", "goal_y", "goal_z"]].to_numpy()
         ee = steps[["ee_x", "ee_y", "ee_z"]].to_numpy()
         dq = steps[[c for c in steps.columns if c.startswith("dq_")]].to_numpy()
         to_goal = np.linalg.norm(obj[:, :2] - goal, axis=1)
-        hand_box = np.linalg.norm(ee - obj, axis=1)
+        hand_box = np.linalg.norm(ee - approach_point(obj, goal3, approach_offset), axis=1)
+        above_top = ee[-TAIL:, 2] > obj[-TAIL:, 2] + box_half_size
         hand_to_box, box_to_goal = obj[-TAIL:, :2] - ee[-TAIL:, :2], goal - obj[-TAIL:, :2]
         behind = np.sum(hand_to_box * box_to_goal, axis=1) / np.maximum(
             np.linalg.norm(hand_to_box, axis=1) * np.linalg.norm(box_to_goal, axis=1), 1e-12
@@ -68,6 +81,8 @@ def episodes(evaluation: pd.DataFrame, reach_radius: float, object_high_x: float
                 "hand_box_end": float(hand_box[-TAIL:].mean()),
                 "joint_speed_end": float(np.abs(dq[-TAIL:]).mean()),
                 "hand_behind_end": float(np.median(behind)),  # cosine of hand-to-box against box-to-goal: 1 behind
+                "hand_above_top_end": float(above_top.mean()),  # the tool centre point above the box's top face
+                "hand_height_end": float(np.median(ee[-TAIL:, 2] - obj[-TAIL:, 2] - box_half_size)),  # over that face
                 "stalled_step": float(np.argmax(progress >= STALLED * progress[-1])) if progress[-1] > 0 else np.nan,
             }
         )
@@ -88,6 +103,8 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
             "hand_at_box_end": groups["hand_at_box_end"].median(),
             "joint_speed_end": groups["joint_speed_end"].median(),
             "hand_behind_end": groups["hand_behind_end"].median(),
+            "hand_above_top_end": groups["hand_above_top_end"].median(),
+            "hand_height_end": groups["hand_height_end"].median(),
             "stalled_step": groups["stalled_step"].median(),
         }
     )
@@ -107,7 +124,13 @@ def main() -> None:
         task = OmegaConf.load(run / "config.yaml").task
         if task.name != "push":
             parser.error(f"{run} is a {task.name} run; this script reads push runs")
-        table = episodes(pd.read_parquet(run / "eval_sim.parquet"), task.rewards.exact_epsilon, task.object_high[0])
+        table = episodes(
+            pd.read_parquet(run / "eval_sim.parquet"),
+            task.rewards.exact_epsilon,
+            task.object_high[0],
+            task.rewards.get("push_approach_offset", 0.0),
+            task.object_half_size,
+        )
         for outcome, row in outcomes(table).iterrows():
             values = {k: None if pd.isna(v) else round(float(v), 4) for k, v in row.items()}
             values |= {k: int(row[k]) for k in ("episodes", "starts_beyond", "goal_toward_robot")}

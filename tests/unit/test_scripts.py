@@ -125,8 +125,16 @@ def test_push_episodes_names_how_each_episode_ended():
     assert table.loc[3, "hand_behind_end"] == pytest.approx(1.0)  # the hand on the side away from the goal
     assert table.loc[3, "stalled_step"] == pytest.approx(27, abs=1)  # 90% of its progress by about step 27 of 30
     assert pd.isna(table.loc[4, "stalled_step"])  # no progress toward the goal
+    assert table.loc[3, "hand_above_top_end"] == 0.0 and table.loc[3, "hand_height_end"] == pytest.approx(-0.03)
     summary = module.outcomes(table)
     assert summary.index.tolist() == list(module.OUTCOMES) and summary["episodes"].sum() == 5
+    # r_exact's point 5 cm behind the box: the hand 5 cm behind it is there, within 1 cm, and 2 cm above its top
+    evaluation["ee_z"] = 0.08
+    behind = module.episodes(evaluation, reach_radius=0.01, object_high_x=0.6, approach_offset=0.05)
+    assert behind.loc[3, "hand_at_box_end"] == 0.0 and behind.loc[1, "outcome"] == "never reached"
+    evaluation["ee_z"] = 0.035
+    behind = module.episodes(evaluation, reach_radius=0.01, object_high_x=0.6, approach_offset=0.05)
+    assert behind.loc[3, "hand_at_box_end"] == 1.0 and behind.loc[3, "hand_height_end"] == pytest.approx(-0.025)
 
 
 def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
