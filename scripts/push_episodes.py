@@ -45,13 +45,13 @@ def episodes(
     rows = []
     for episode, steps in evaluation.sort_values(["episode", "step"]).groupby("episode", sort=True):
         obj = steps[["obj_x", "obj_y", "obj_z"]].to_numpy()
-        goal = steps[["goal_x", "goal_y"]].to_numpy()[0]
         goal3 = steps[["goal_x", "goal_y", "goal_z"]].to_numpy()
+        goal = goal3[0, :2]
         ee = steps[["ee_x", "ee_y", "ee_z"]].to_numpy()
         dq = steps[[c for c in steps.columns if c.startswith("dq_")]].to_numpy()
         to_goal = np.linalg.norm(obj[:, :2] - goal, axis=1)
         hand_box = np.linalg.norm(ee - approach_point(obj, goal3, approach_offset), axis=1)
-        above_top = ee[-TAIL:, 2] > obj[-TAIL:, 2] + box_half_size
+        height = ee[-TAIL:, 2] - obj[-TAIL:, 2] - box_half_size  # the tool centre point over the box's top face
         hand_to_box, box_to_goal = obj[-TAIL:, :2] - ee[-TAIL:, :2], goal - obj[-TAIL:, :2]
         behind = np.sum(hand_to_box * box_to_goal, axis=1) / np.maximum(
             np.linalg.norm(hand_to_box, axis=1) * np.linalg.norm(box_to_goal, axis=1), 1e-12
@@ -81,8 +81,8 @@ def episodes(
                 "hand_box_end": float(hand_box[-TAIL:].mean()),
                 "joint_speed_end": float(np.abs(dq[-TAIL:]).mean()),
                 "hand_behind_end": float(np.median(behind)),  # cosine of hand-to-box against box-to-goal: 1 behind
-                "hand_above_top_end": float(above_top.mean()),  # the tool centre point above the box's top face
-                "hand_height_end": float(np.median(ee[-TAIL:, 2] - obj[-TAIL:, 2] - box_half_size)),  # over that face
+                "hand_above_top_end": float((height > 0).mean()),
+                "hand_height_end": float(np.median(height)),
                 "stalled_step": float(np.argmax(progress >= STALLED * progress[-1])) if progress[-1] > 0 else np.nan,
             }
         )
