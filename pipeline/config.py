@@ -52,6 +52,7 @@ ADDED_LATER = {
     ("task", "chain_episodes"): False,
     ("sim", "safety"): False,
     ("task", "ppo", "desired_kl"): 0.0,
+    ("task", "rewards", "exact_stillness"): 1.0,
 }
 
 
@@ -127,6 +128,7 @@ class RewardConfig:
     length_scale: float = MISSING  # sigma of the distance term, m (1.0: the paper's literal formula)
     exact: float = MISSING
     exact_epsilon: float = MISSING
+    exact_stillness: float = 1.0  # scale of r_exact's stillness part 1 / (1 + 100 |dq|^2); 1 is the paper's
     velocity: float = MISSING
     smoothness: float = MISSING
     neutral: float = MISSING
@@ -146,6 +148,10 @@ class RewardConfig:
         _require(
             self.push_approach_offset >= 0,
             f"task.rewards.push_approach_offset={self.push_approach_offset} must be >= 0 (0: the box's centre)",
+        )
+        _require(
+            self.exact_stillness >= 0,
+            f"task.rewards.exact_stillness={self.exact_stillness} must be >= 0 (1: the paper's r_exact, 0: no stillness bonus)",
         )
 
 

@@ -26,6 +26,7 @@ rewards:
   length_scale: 0.3         # sigma of r_dist (end effector to box): the hand starts 0.46-0.56 m away, where 0.1 is flat
   exact: 1.0
   exact_epsilon: 0.07       # end effector within this of the box's centre: a finger on any face of the box (3 cm + 2.2 cm) is in
+  exact_stillness: 1.0      # scale of r_exact's stillness part 1 / (1 + 100 |dq|^2): 1 is the paper's
   velocity: 0.005
   smoothness: 0.01
   neutral: 0.01

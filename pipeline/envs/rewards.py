@@ -42,9 +42,10 @@ def distance_reward(d: np.ndarray, scale: float, length_scale: float) -> np.ndar
     return scale / (1.0 + (d / length_scale) ** 2)
 
 
-def exact_reward(d: np.ndarray, dq: np.ndarray, epsilon: float, scale: float) -> np.ndarray:
-    """r_exact = 1(d < eps) (lambda_eps + 1 / (1 + 100 |dq|^2)): a bonus for being there, and still."""
-    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * _squared_norm(dq)))
+def exact_reward(d: np.ndarray, dq: np.ndarray, epsilon: float, scale: float, stillness: float = 1.0) -> np.ndarray:
+    """r_exact = 1(d < eps) (lambda_eps + stillness / (1 + 100 |dq|^2)): a bonus for being there, and
+    still. stillness 1 is the paper's term."""
+    return (d < epsilon) * (scale + stillness / (1.0 + 100.0 * _squared_norm(dq)))
 
 
 def velocity_penalty(dq: np.ndarray, scale: float) -> np.ndarray:

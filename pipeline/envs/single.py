@@ -170,7 +170,7 @@ class RewardTerms:
         dq2 = _squared_norm(s.dq)
         return {
             "distance": _distance_reward(d, k.distance, k.length_scale),
-            "exact": _exact_reward(d, dq2, k.exact_epsilon, k.exact),
+            "exact": _exact_reward(d, dq2, k.exact_epsilon, k.exact, k.exact_stillness),
         } | self._penalties(s, a, a_previous, dq2)
 
     def _push(self, s, a, a_previous) -> dict[str, float]:
@@ -180,7 +180,7 @@ class RewardTerms:
         return (
             {
                 "distance": _distance_reward(reach, k.distance, k.length_scale),
-                "exact": _exact_reward(reach, dq2, k.exact_epsilon, k.exact),
+                "exact": _exact_reward(reach, dq2, k.exact_epsilon, k.exact, k.exact_stillness),
                 "push": _distance_reward(self.task.task_distance(s).item(), k.push, k.push_length_scale),
             }
             | self._penalties(s, a, a_previous, dq2)
@@ -218,6 +218,6 @@ def _distance_reward(d: float, scale: float, length_scale: float) -> float:
     return scale / (1.0 + x * x)
 
 
-def _exact_reward(d: float, dq2: float, epsilon: float, scale: float) -> float:
+def _exact_reward(d: float, dq2: float, epsilon: float, scale: float, stillness: float) -> float:
     """rewards.exact_reward on floats, |dq|^2 given."""
-    return (d < epsilon) * (scale + 1.0 / (1.0 + 100.0 * dq2))
+    return (d < epsilon) * (scale + stillness / (1.0 + 100.0 * dq2))

@@ -113,7 +113,7 @@ class Reach(Task):
         d = self.task_distance(s)
         return {
             "distance": rewards.distance_reward(d, k.distance, k.length_scale),
-            "exact": rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact),
+            "exact": rewards.exact_reward(d, s.dq, k.exact_epsilon, k.exact, k.exact_stillness),
         } | self._penalties(s, a, a_previous)
 
 
@@ -187,7 +187,7 @@ class Push(Task):
         return (
             {
                 "distance": rewards.distance_reward(reach, k.distance, k.length_scale),
-                "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact),
+                "exact": rewards.exact_reward(reach, s.dq, k.exact_epsilon, k.exact, k.exact_stillness),
                 "push": rewards.distance_reward(self.task_distance(s), k.push, k.push_length_scale),
             }
             | self._penalties(s, a, a_previous)

@@ -183,6 +183,7 @@ def test_velocity_fraction_of_exactly_one_is_valid():
         ("controller.nullspace_gain=-1", r"controller.nullspace_gain=-1.0 must be >= 0"),
         ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
         ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
+        ("task=push task.rewards.exact_stillness=-1", r"task.rewards.exact_stillness=-1.0 must be >= 0"),
         ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
         (
             "stages=[train,deploy]",

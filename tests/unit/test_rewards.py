@@ -38,6 +38,9 @@ def test_exact_reward():
     #   world 0: 1.5 + 1/(1 + 1) = 2.0; world 1: 1.5 + 1/(1 + 25) = 1.5 + 0.0384615...
     # world 2: d = eps exactly is not below it -> 0; world 3: d > eps -> 0
     np.testing.assert_allclose(rewards.exact_reward(d, dq, 0.03, 1.5), [2.0, 1.5 + 1.0 / 26.0, 0.0, 0.0])
+    # stillness scales the second part only: 0 leaves the bonus for being there, 0.5 halves the stillness part
+    np.testing.assert_allclose(rewards.exact_reward(d, dq, 0.03, 1.5, stillness=0.0), [1.5, 1.5, 0.0, 0.0])
+    np.testing.assert_allclose(rewards.exact_reward(d, dq, 0.03, 1.5, 0.5), [1.75, 1.5 + 0.5 / 26.0, 0.0, 0.0])
 
 
 def test_velocity_penalty():
@@ -200,6 +203,8 @@ def test_push_reach_terms_aim_behind_the_box():
     terms = task.reward_terms(s, np.zeros((1, 7)), np.zeros((1, 7)))
     # at the approach point: r_dist = lambda_r = 2, r_exact = 1 + 1 (still) = 2
     np.testing.assert_allclose([terms["distance"][0], terms["exact"][0]], [2.0, 2.0])
+    task.scales = replace(task.scales, exact_stillness=0.0)  # no stillness bonus: r_exact = lambda_eps = 1
+    assert task.reward_terms(s, np.zeros((1, 7)), np.zeros((1, 7)))["exact"][0] == 1.0
 
 
 def test_push_goals_keep_their_distance_from_the_object():

@@ -113,12 +113,14 @@ def _states(rng, task, n: int):
         yield WorldState(q, dq, ee, goal, obj, quat), a, a_previous
 
 
-@pytest.mark.parametrize("task_name", ["reach", "push"])
-def test_single_world_reward_terms_are_the_tasks_bit_for_bit(task_name):
+@pytest.mark.parametrize(
+    "overrides", [["task=reach"], ["task=push"], ["task=push", "task.rewards.exact_stillness=0.3"]], ids=str
+)
+def test_single_world_reward_terms_are_the_tasks_bit_for_bit(overrides):
     from pipeline.compose import load_config
     from pipeline.envs.factory import make_task
 
-    task = make_task(load_config([f"task={task_name}"]))
+    task = make_task(load_config(overrides))
     fast, rng = RewardTerms(task), np.random.default_rng(1)
     exact_on = 0
     for state, a, a_previous in _states(rng, task, 3000):
