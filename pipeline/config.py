@@ -53,6 +53,7 @@ ADDED_LATER = {
     ("sim", "safety"): False,
     ("task", "ppo", "desired_kl"): 0.0,
     ("task", "rewards", "exact_stillness"): 1.0,
+    ("task", "chain_episodes_after"): 0,
 }
 
 
@@ -213,6 +214,7 @@ class TaskConfig:
     min_goal_distance: float = 0.0
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
     chain_episodes: bool = False  # push training: boxes start where the last episode left them (the evaluation's rule)
+    chain_episodes_after: int = 0  # with chain_episodes: chain only from this many training frames on
     frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
     torque_extra_layers: list[int] = MISSING  # prepended for torque spaces (jt), as the paper does
@@ -231,6 +233,14 @@ class TaskConfig:
         )
         _positive_list("task.network", self.network)
         _positive_list("task.eval_grid", self.eval_grid, 3)
+        _require(
+            self.chain_episodes_after >= 0,
+            f"task.chain_episodes_after={self.chain_episodes_after} must be >= 0 frames (0: chain from the start)",
+        )
+        _require(
+            self.chain_episodes or self.chain_episodes_after == 0,
+            f"task.chain_episodes_after={self.chain_episodes_after} chains from then on only with task.chain_episodes=true",
+        )
         self.rewards.check()
         self.ppo.check()
 

@@ -16,6 +16,7 @@ max_eval_distance: 0.0      # m, evaluation resets the object once it is this fa
                             # jv's 21 such starts in 108 succeeded; docs/learning.md, push item 19)
 chain_episodes: false       # training: each box starts where its last episode left it, by the evaluation's rule
                             # (on: cp 31% in eval_sim at 6M, against 54% off; docs/learning.md, push item 11)
+chain_episodes_after: 0     # frames: with chain_episodes on, training chains only from this many frames on (0: from the start)
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
                              # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12)
 network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,

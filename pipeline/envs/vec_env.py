@@ -78,8 +78,9 @@ class PandaVecEnv:
         # the worlds' episodes end at different steps and every rollout holds every phase of an episode.
         self._stagger = stagger_episodes
         # Push training: a new episode's box starts where the last one left it, by the evaluation's
-        # chaining rule (Push.next_objects), so training starts boxes where evaluation does.
-        self._chain = chain_episodes and task.has_object
+        # chaining rule (Push.next_objects), so training starts boxes where evaluation does. Training
+        # may switch it on mid-run (task.chain_episodes_after).
+        self.chain_episodes = chain_episodes
         self.n_worlds, self.episode_steps = backend.n_worlds, episode_steps
         self.randomization, self.track_constraints = randomization, track_constraints
         self.seed(seed)
@@ -155,6 +156,15 @@ class PandaVecEnv:
         self.action_space.reset(self.fb, mask)
         self.obs = self.task.observe(self._world(self.fb))
         return self.obs
+
+    @property
+    def chain_episodes(self) -> bool:
+        """Whether a new episode's box starts where the last one left it (tasks with an object only)."""
+        return self._chain
+
+    @chain_episodes.setter
+    def chain_episodes(self, on: bool) -> None:
+        self._chain = bool(on) and self.task.has_object
 
     def _sample_start(self, worlds: np.ndarray):
         """The task's random start for these worlds; with chained episodes each box starts where its

@@ -39,6 +39,7 @@ TRAIN_COLUMNS = [
     "precision",
     "lr",
     "kl",
+    "chained",  # 1 where the batch's new episodes started their boxes by the chaining rule (task.chain_episodes)
 ]
 
 

@@ -65,9 +65,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     torch.set_num_threads(train.torch_threads)
     torch.manual_seed(cfg.seed)
 
-    vec_env = make_sim_env(
-        cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes, chain_episodes=cfg.task.chain_episodes
-    )
+    chain_from = cfg.task.chain_episodes_after if cfg.task.chain_episodes else None  # frames; None: never
+    vec_env = make_sim_env(cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes)
     env = PandaTorchEnv(vec_env)
     actor, critic, norm, loss_module, advantage = build_agent(cfg, env)
     optimizer = make_optimizer(loss_module, ppo.lr)
@@ -94,6 +93,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         if normalize_reward is not None:
             normalize_reward.load_state_dict(state["reward_normalizer"])
         start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
+    vec_env.chain_episodes = chain_from is not None and frames >= chain_from
     reward_names = vec_env.task.reward_names
     train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration, reward_names=reward_names)
     if start_iteration >= iterations:
@@ -116,6 +116,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     tick = time.time()
     for iteration, batch in enumerate(collector, start=start_iteration + 1):
         collected = time.time()
+        chained = vec_env.chain_episodes  # while this batch was collected
         if ppo.anneal_lr:
             for group in optimizer.param_groups:
                 group["lr"] = ppo.lr * (1.0 - (iteration - 1) / iterations)
@@ -152,6 +153,8 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         collector.update_policy_weights_()
 
         frames += frames_per_batch
+        if chain_from is not None and frames >= chain_from:  # the batches collected from now on chain
+            vec_env.chain_episodes = True
         now = time.time()
         elapsed, collect_s, update_s, tick = now - tick, collected - tick, now - collected, now
         seconds += elapsed
@@ -177,6 +180,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
             "precision": precision,
             "lr": lr,  # this update's (anneal_lr, desired_kl)
             "kl": kl,
+            "chained": int(chained),
         } | terms
         train_log.append(row)
         logged = ["er_mean", "success", "sr_grid", "loss_objective", "loss_critic"] + [

@@ -137,3 +137,15 @@ def test_end_to_end(tmp_path, task, space):
     assert _finite(metrics["ote_m"]) and metrics["ote_m"] > 0.0
     assert _finite(metrics["er_final"])
     assert metrics["er_final"] == pytest.approx(float(train["er_mean"].dropna().iloc[-1]))
+
+
+def test_push_training_chains_episodes_from_chain_episodes_after(tmp_path):
+    """task.chain_episodes_after: the batches collected before that many frames start their boxes afresh,
+    every later one by the chaining rule (train.csv's `chained`); reach has no box to chain."""
+    after = 3 * BATCH
+    for task, expected in (("push", [0, 0, 0] + [1] * (FRAMES // BATCH - 3)), ("reach", [0] * (FRAMES // BATCH))):
+        overrides = [f"task={task}", "stages=[train]", f"paths.root={tmp_path}", "tracking=none", *TINY]
+        if task == "push":
+            overrides += ["task.chain_episodes=true", f"task.chain_episodes_after={after}"]
+        run_dir = run_stages(compose_config(overrides))
+        assert pd.read_csv(run_dir / "train.csv")["chained"].tolist() == expected, task

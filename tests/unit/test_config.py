@@ -184,6 +184,10 @@ def test_velocity_fraction_of_exactly_one_is_valid():
         ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
         ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
         ("task=push task.rewards.exact_stillness=-1", r"task.rewards.exact_stillness=-1.0 must be >= 0"),
+        (
+            "task=push task.chain_episodes_after=4096",
+            r"task.chain_episodes_after=4096 chains from then on only with task.chain_episodes=true",
+        ),
         ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
         (
             "stages=[train,deploy]",
