@@ -5,6 +5,10 @@ face or below it), and when the box stopped moving. Look at these before changin
 
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
+    python scripts/push_episodes.py outputs/runs/push/jv/seed0 --by-distance
+
+--by-distance groups the episodes by how far the box started from its goal (DISTANCE_BINS) instead of
+by outcome: episodes, success share, and the median distance the box moved and ended from its goal.
 
 Outcomes, in this order (the first that applies): success; never reached (the hand never came within
 task.rewards.exact_epsilon of the box, where r_exact pays); box still (it moved less than 3 cm);
@@ -27,6 +31,7 @@ from pipeline.envs.rewards import approach_point
 
 OUTCOMES = ("success", "never reached", "box still", "closer, not in", "moved away")
 STILL = 0.03  # m: a box that moved less than this in its episode was not pushed
+DISTANCE_BINS = (0.0, 0.15, 0.2, 0.25, 0.3, 0.4, 1.0)  # m, box start to goal (goals are >= 0.1 m away)
 TAIL = 50  # steps: "at the end" is the mean over an episode's last TAIL steps
 STALLED = 0.9  # an episode's box stalled at the step by which it made this share of its progress to the goal
 
@@ -111,10 +116,28 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
     return summary.reindex([o for o in OUTCOMES if o in summary.index])
 
 
+def by_distance(table: pd.DataFrame) -> pd.DataFrame:
+    """Per DISTANCE_BINS bin of start_to_goal (those that occur, "low-high" in m): episodes, success share,
+    and the medians of moved and end_to_goal."""
+    bins = pd.cut(table["start_to_goal"], DISTANCE_BINS, right=False)
+    groups = table.groupby(bins, observed=True)
+    summary = pd.DataFrame(
+        {
+            "episodes": groups.size(),
+            "success": groups["outcome"].apply(lambda o: float((o == "success").mean())),
+            "moved": groups["moved"].median(),
+            "end_to_goal": groups["end_to_goal"].median(),
+        }
+    )
+    summary.index = [f"{b.left:g}-{b.right:g}" for b in summary.index]
+    return summary
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dirs", type=Path, nargs="+", help="push run folders with eval_sim.parquet and config.yaml")
     parser.add_argument("--label", default="", help="a name for the runs, copied into every line")
+    parser.add_argument("--by-distance", action="store_true", help="group by the box's start-to-goal distance")
     args = parser.parse_args()
     for run in args.run_dirs:
         for name in ("eval_sim.parquet", "config.yaml"):
@@ -131,6 +154,11 @@ def main() -> None:
             task.rewards.get("push_approach_offset", 0.0),
             task.object_half_size,
         )
+        if args.by_distance:
+            for distance, row in by_distance(table).iterrows():
+                values = {k: round(float(v), 4) for k, v in row.items()} | {"episodes": int(row["episodes"])}
+                print(json.dumps({"run": str(run), "label": args.label, "start_to_goal": distance} | values))
+            continue
         for outcome, row in outcomes(table).iterrows():
             values = {k: None if pd.isna(v) else round(float(v), 4) for k, v in row.items()}
             values |= {k: int(row[k]) for k in ("episodes", "starts_beyond", "goal_toward_robot")}
