@@ -81,7 +81,6 @@ def make_sim_env(
     seed: int,
     track_constraints: bool = False,
     stagger_episodes: bool = False,
-    chain_episodes: bool = False,
 ) -> PandaVecEnv:
     """The training simulation for cfg's task and action space, N worlds."""
     s = cfg.sim
@@ -107,7 +106,6 @@ def make_sim_env(
         randomization=randomization,
         track_constraints=track_constraints,
         stagger_episodes=stagger_episodes,
-        chain_episodes=chain_episodes,
     )
 
 

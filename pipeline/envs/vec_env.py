@@ -71,16 +71,15 @@ class PandaVecEnv:
         randomization: ObjectRandomization | None = None,
         track_constraints: bool = False,
         stagger_episodes: bool = False,
-        chain_episodes: bool = False,
     ):
         self.task, self.action_space, self.backend, self.kinematics = task, action_space, backend, kinematics
         # Training: the first full reset gives each world a random head start on its time limit, so
         # the worlds' episodes end at different steps and every rollout holds every phase of an episode.
         self._stagger = stagger_episodes
         # Push training: a new episode's box starts where the last one left it, by the evaluation's
-        # chaining rule (Push.next_objects), so training starts boxes where evaluation does. Training
-        # may switch it on mid-run (task.chain_episodes_after).
-        self.chain_episodes = chain_episodes
+        # chaining rule (Push.next_objects), so training starts boxes where evaluation does. Off until
+        # training switches it on (task.chain_episodes, from task.chain_episodes_after frames on).
+        self._chain = False
         self.n_worlds, self.episode_steps = backend.n_worlds, episode_steps
         self.randomization, self.track_constraints = randomization, track_constraints
         self.seed(seed)

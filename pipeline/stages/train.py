@@ -65,7 +65,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
     torch.set_num_threads(train.torch_threads)
     torch.manual_seed(cfg.seed)
 
-    chain_from = cfg.task.chain_episodes_after if cfg.task.chain_episodes else None  # frames; None: never
+    chain_from = cfg.task.chain_episodes_after if cfg.task.chain_episodes else math.inf  # frames
     vec_env = make_sim_env(cfg, ppo.n_envs, cfg.seed, stagger_episodes=train.stagger_episodes)
     env = PandaTorchEnv(vec_env)
     actor, critic, norm, loss_module, advantage = build_agent(cfg, env)
@@ -93,7 +93,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         if normalize_reward is not None:
             normalize_reward.load_state_dict(state["reward_normalizer"])
         start_iteration, frames, seconds = state["iteration"], state["frames"], state["seconds"]
-    vec_env.chain_episodes = chain_from is not None and frames >= chain_from
+    vec_env.chain_episodes = frames >= chain_from
     reward_names = vec_env.task.reward_names
     train_log = TrainLog(run_dir / "train.csv", keep_until=start_iteration, reward_names=reward_names)
     if start_iteration >= iterations:
@@ -153,8 +153,7 @@ def run(cfg: Config, run_dir: Path, tracker) -> None:
         collector.update_policy_weights_()
 
         frames += frames_per_batch
-        if chain_from is not None and frames >= chain_from:  # the batches collected from now on chain
-            vec_env.chain_episodes = True
+        vec_env.chain_episodes = frames >= chain_from  # for the batches collected from now on
         now = time.time()
         elapsed, collect_s, update_s, tick = now - tick, collected - tick, now - collected, now
         seconds += elapsed

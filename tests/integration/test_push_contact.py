@@ -188,7 +188,8 @@ def test_a_restored_push_env_continues_exactly():
 
 def test_chained_training_episodes_start_each_box_where_the_last_episode_left_it():
     cfg = _config()
-    env = make_sim_env(cfg, 2, seed=0, chain_episodes=True)
+    env = make_sim_env(cfg, 2, seed=0)
+    env.chain_episodes = True
     try:
         env.reset(None, _start(env, _boxes(0, 2)))
         moved = np.concatenate(

@@ -130,9 +130,8 @@ def test_push_episodes_names_how_each_episode_ended():
     assert summary.index.tolist() == list(module.OUTCOMES) and summary["episodes"].sum() == 5
     distances = module.by_distance(table)  # episode 2's box starts 25 cm from its goal, the others 10 cm
     assert distances.index[0] == "0-0.15" and distances["episodes"].tolist() == [4, 1]
-    assert distances["success"].tolist() == [0.25, 0.0] and distances["moved"].iloc[0] == pytest.approx(
-        0.075
-    )  # of 0.1, 0, 0.05, 0.1
+    assert distances["success"].tolist() == [0.25, 0.0]
+    assert distances["moved"].iloc[0] == pytest.approx(0.075)  # the median of 0.1, 0, 0.05, 0.1
     # r_exact's point 5 cm behind the box: the hand 5 cm behind it is there, within 1 cm, and 2 cm above its top
     evaluation["ee_z"] = 0.08
     behind = module.episodes(evaluation, reach_radius=0.01, object_high_x=0.6, approach_offset=0.05)
