@@ -1,7 +1,8 @@
 """How a push run's evaluation episodes end, from its eval_sim.parquet: each episode in one outcome,
 and for each outcome how far the box started and ended from its goal, whether the hand held at the box
 at the end and where (behind the box, pushing toward the goal, or beside or in front of it; above its top
-face or below it), and when the box stopped moving. Look at these before changing the recipe.
+face or below it), when the box stopped moving, and where it missed: short of its goal along the line it
+started on, or beside that line. Look at these before changing the recipe.
 
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
@@ -62,6 +63,8 @@ def episodes(
             np.linalg.norm(hand_to_box, axis=1) * np.linalg.norm(box_to_goal, axis=1), 1e-12
         )
         progress = to_goal[0] - to_goal
+        line = (goal - obj[0, :2]) / max(float(np.linalg.norm(goal - obj[0, :2])), 1e-12)  # start to goal, unit
+        miss = obj[-1, :2] - goal
         success, moved = bool(steps["success"].iloc[-1]), float(np.linalg.norm(obj[-1, :2] - obj[0, :2]))
         if success:
             outcome = "success"
@@ -80,6 +83,10 @@ def episodes(
                 "start_to_goal": float(to_goal[0]),
                 "end_to_goal": float(to_goal[-1]),
                 "moved": moved,
+                # where the box ended against the line from its start to its goal: along it (< 0 short of the
+                # goal, > 0 beyond it) and beside it (unsigned)
+                "end_along": float(miss @ line),
+                "end_beside": float(abs(miss[0] * line[1] - miss[1] * line[0])),
                 "starts_beyond": bool(obj[0, 0] > object_high_x),  # farther from the robot than training starts boxes
                 "goal_toward_robot": bool(goal[0] < obj[0, 0]),
                 "hand_at_box_end": float((hand_box[-TAIL:] < reach_radius).mean()),
@@ -105,6 +112,8 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
             "goal_toward_robot": groups["goal_toward_robot"].sum(),
             "start_to_goal": groups["start_to_goal"].median(),
             "end_to_goal": groups["end_to_goal"].median(),
+            "end_along": groups["end_along"].median(),
+            "end_beside": groups["end_beside"].median(),
             "hand_at_box_end": groups["hand_at_box_end"].median(),
             "joint_speed_end": groups["joint_speed_end"].median(),
             "hand_behind_end": groups["hand_behind_end"].median(),

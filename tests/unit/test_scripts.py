@@ -104,6 +104,7 @@ def _episode(episode, obj_x, goal_x, ee_x, success_at_end=False, steps=60):
 
 
 def test_push_episodes_names_how_each_episode_ended():
+    import numpy as np
     import pandas as pd
 
     spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
@@ -122,12 +123,18 @@ def test_push_episodes_names_how_each_episode_ended():
     assert table["outcome"].tolist() == ["success", "never reached", "box still", "closer, not in", "moved away"]
     assert table["starts_beyond"].tolist() == [False, False, True, False, False]
     assert table.loc[3, "end_to_goal"] == pytest.approx(0.05) and table.loc[3, "hand_at_box_end"] == 1.0
+    assert table.loc[3, "end_along"] == pytest.approx(-0.05) and table.loc[3, "end_beside"] == pytest.approx(0.0)
+    assert table.loc[4, "end_along"] == pytest.approx(-0.2)  # pushed away: 20 cm short along its line
     assert table.loc[3, "hand_behind_end"] == pytest.approx(1.0)  # the hand on the side away from the goal
     assert table.loc[3, "stalled_step"] == pytest.approx(27, abs=1)  # 90% of its progress by about step 27 of 30
     assert pd.isna(table.loc[4, "stalled_step"])  # no progress toward the goal
     assert table.loc[3, "hand_above_top_end"] == 0.0 and table.loc[3, "hand_height_end"] == pytest.approx(-0.03)
     summary = module.outcomes(table)
     assert summary.index.tolist() == list(module.OUTCOMES) and summary["episodes"].sum() == 5
+    sideways = _episode(5, (0.5, 0.4), 0.4, None)  # at the goal's x, but drifting 4 cm to the side of its line
+    sideways["obj_y"] = np.linspace(0.0, 0.04, len(sideways))
+    missed = module.episodes(sideways, reach_radius=0.07, object_high_x=0.6).iloc[0]
+    assert missed["end_along"] == pytest.approx(0.0) and missed["end_beside"] == pytest.approx(0.04)
     distances = module.by_distance(table)  # episode 2's box starts 25 cm from its goal, the others 10 cm
     assert distances.index[0] == "0-0.15" and distances["episodes"].tolist() == [4, 1]
     assert distances["success"].tolist() == [0.25, 0.0]
