@@ -21,6 +21,7 @@ import torch
 from pipeline.envs.tasks import EpisodeStart
 from pipeline.envs.vec_env import PandaVecEnv
 from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
+from pipeline.trajectories import OBJECT_QUAT
 
 Policy = Callable[[np.ndarray], np.ndarray]  # observations (N, obs_dim) -> actions (N, k)
 
@@ -79,6 +80,8 @@ def _rows(record: dict, episode: np.ndarray, step: int) -> dict[str, np.ndarray]
     for key, array in (("ee", record["ee"]), ("goal", record["goal"]), ("obj", record["obj"])):
         if array is not None:
             rows |= {f"{key}_{axis}": array[:, i] for i, axis in enumerate("xyz")}
+    if record.get("obj_quat") is not None:
+        rows |= {column: record["obj_quat"][:, i] for i, column in enumerate(OBJECT_QUAT)}
     rows["reward"], rows["success"] = record["reward"], record["success"]
     rows |= {f"viol_{name}": record["viol"][name] for name in CONSTRAINTS}
     rows["violation"] = np.any([record["viol"][name] for name in CONSTRAINTS], axis=0)

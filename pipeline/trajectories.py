@@ -13,6 +13,9 @@ the joint spaces, 9 for cp (position and 6D rotation), 6 for cv):
     ee_x, ee_y, ee_z                     end-effector position after the step, m (robot base frame)
     goal_x, goal_y, goal_z               the episode's goal
     obj_x, obj_y, obj_z                  push only: the object's position after the step
+    obj_qw, obj_qx, obj_qy, obj_qz       push only: the object's orientation after the step (unit quaternion).
+                                         Optional (tables recorded before it lack it; videos then draw the
+                                         box unrotated).
     start_q_0..start_q_6                 the episode's initial joint configuration (what a replay starts from)
     start_obj_x, start_obj_y, start_obj_z   push only: the object's initial position
     reward, success                      the step's reward; the task's success test after the step
@@ -47,6 +50,8 @@ from pipeline.robot.limits import CONSTRAINTS, N_JOINTS
 
 #: The optional column naming each row's twin draw (eval_real on the twin).
 TWIN_SEED = "twin_seed"
+#: The optional columns of the object's orientation (push), w x y z as MuJoCo orders a quaternion.
+OBJECT_QUAT = ("obj_qw", "obj_qx", "obj_qy", "obj_qz")
 
 
 def required_columns(task: str) -> list[str]:

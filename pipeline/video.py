@@ -1,6 +1,6 @@
 """Videos of evaluation episodes (eval.video=true): the recorded trajectory rendered offscreen.
 
-The recorded joint (and object) positions are replayed kinematically into the scene and rendered
+The recorded joint positions (and the object's pose) are replayed kinematically into the scene and rendered
 with MuJoCo's offscreen renderer (MUJOCO_GL=egl, or osmesa, both software GL here), then written as
 mp4 and logged to MLflow.
 """
@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.robot.limits import N_JOINTS
+from pipeline.trajectories import OBJECT_QUAT
 
 
 def render_episode(
@@ -37,6 +38,8 @@ def render_episode(
             data.qpos[:N_JOINTS] = [row[f"q_{j}"] for j in range(N_JOINTS)]
             if "obj_x" in row:
                 data.qpos[N_JOINTS : N_JOINTS + 3] = [row["obj_x"], row["obj_y"], row["obj_z"]]
+            if OBJECT_QUAT[0] in row:
+                data.qpos[N_JOINTS + 3 : N_JOINTS + 7] = [row[column] for column in OBJECT_QUAT]
             data.mocap_pos[goal_body] = [row["goal_x"], row["goal_y"], row["goal_z"]]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera)

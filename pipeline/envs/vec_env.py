@@ -202,6 +202,7 @@ class PandaVecEnv:
                 "ee": world.ee,
                 "goal": self.goal.copy(),
                 "obj": world.obj,
+                "obj_quat": world.obj_quat,
                 "reward": reward,
                 "success": success,
                 "viol": flags,

@@ -22,6 +22,7 @@ from pipeline.envs.torchrl_env import PandaTorchEnv
 from pipeline.envs.vec_env import IDENTITY_QUAT
 from pipeline.evaluation import evaluate_push, run_episodes
 from pipeline.robot.limits import JOINT, N_JOINTS, Q_DEFAULT
+from pipeline.trajectories import OBJECT_QUAT
 
 pytestmark = pytest.mark.integration
 
@@ -153,6 +154,11 @@ def test_evaluation_ends_a_lost_episode_at_its_flag_and_resets_the_object():
         boxes[1] = [0.45, 0.9, HALF]  # world 1's box starts off the table
         table = run_episodes(env, lambda obs: np.zeros((2, N_JOINTS)), _start(env, boxes), np.array([0, 1]))
         assert (table["episode"] == 0).sum() == 10 and not table.loc[table["episode"] == 0, "object_lost"].any()
+        # The box's orientation is recorded with its position: world 0's last row is its box's pose now.
+        last = table[table["episode"] == 0].iloc[-1]
+        np.testing.assert_array_equal(
+            last[list(OBJECT_QUAT)].to_numpy(float), env.backend.qpos[0, BOX.stop : BOX.stop + 4]
+        )
         lost = table[table["episode"] == 1]
         assert len(lost) == 1 and lost["object_lost"].all() and not lost["success"].any()
         assert env.object_lost_total == 1

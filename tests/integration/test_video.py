@@ -4,6 +4,8 @@ videos/ and logged to MLflow. Run from the command line with MUJOCO_GL unset, as
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import imageio.v2 as imageio
 import numpy as np
@@ -45,3 +47,25 @@ def test_video_written_and_logged(tmp_path):
     (run,) = client.search_runs([experiment.experiment_id])
     logged = {a.path: a.file_size for a in client.list_artifacts(run.info.run_id, "videos")}
     assert logged == {"videos/sim_episode0.mp4": files[0].stat().st_size}
+
+
+RENDER_A_TURNED_BOX = """
+import numpy as np, pandas as pd
+from pipeline.video import render_episode
+row = {"episode": 0, "step": 0, "obj_x": 0.5, "obj_y": 0.0, "obj_z": 0.03, "goal_x": 0.6, "goal_y": 0.0, "goal_z": 0.03}
+row |= {f"q_{j}": q for j, q in enumerate([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])}
+frames = {}
+for name, quat in (("upright", None), ("turned", [np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8)])):
+    episode = dict(row) | ({} if quat is None else dict(zip(("obj_qw", "obj_qx", "obj_qy", "obj_qz"), quat)))
+    frames[name] = render_episode("push", pd.DataFrame([episode]), fps=60, policy_hz=60)
+print(int(np.abs(frames["upright"].astype(int) - frames["turned"]).sum(axis=-1).astype(bool).sum()))
+"""
+
+
+def test_a_push_video_draws_the_box_turned_as_recorded():
+    """The box's recorded orientation (obj_qw..obj_qz) is drawn: a box turned 45 degrees about the vertical
+    renders differently from one without those columns (drawn upright and unturned)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    result = subprocess.run([sys.executable, "-c", RENDER_A_TURNED_BOX], capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    assert int(result.stdout.strip().splitlines()[-1]) > 50  # pixels that differ, where the box's corners are
