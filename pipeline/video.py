@@ -8,6 +8,7 @@ mp4 and logged to MLflow.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,11 +17,29 @@ import pandas as pd
 from pipeline.robot.limits import N_JOINTS
 from pipeline.trajectories import OBJECT_QUAT
 
+#: The fixed view of evaluation videos: (lookat, distance, azimuth, elevation), MuJoCo's free camera.
+OVERVIEW = ((0.45, 0.0, 0.25), 1.6, 150.0, -25.0)
+
 
 def render_episode(
     task: str, episode: pd.DataFrame, fps: int, policy_hz: float, width: int = 480, height: int = 360
 ) -> np.ndarray:
-    """Frames (T, H, W, 3) of one episode of a trajectory table."""
+    """Frames (T, H, W, 3) of one episode of a trajectory table, at fps from the policy's rate."""
+    every = max(1, round(policy_hz / fps))
+    return render_rows(task, episode.sort_values("step").iloc[::every], width, height)
+
+
+def render_rows(
+    task: str,
+    rows: pd.DataFrame,
+    width: int = 480,
+    height: int = 360,
+    camera: Callable[[pd.Series], tuple] | None = None,
+    collision_geoms: bool = False,
+) -> np.ndarray:
+    """One frame (H, W, 3) per row of a trajectory table, stacked. camera(row) gives each frame's view as
+    OVERVIEW does (default: OVERVIEW); collision_geoms also draws the geoms that collide (the hand's and
+    fingers' boxes), which the visual meshes hide."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
 
@@ -29,12 +48,13 @@ def render_episode(
     model = load_scene(task, 1.0 / 120)
     data = mujoco.MjData(model)
     goal_body = model.body("goal").mocapid[0]
-    camera = mujoco.MjvCamera()
-    camera.lookat[:], camera.distance, camera.azimuth, camera.elevation = (0.45, 0.0, 0.25), 1.6, 150.0, -25.0
-    every = max(1, round(policy_hz / fps))
+    view = mujoco.MjvCamera()
+    options = mujoco.MjvOption()
+    if collision_geoms:
+        options.geomgroup[:] = 1
     frames = []
     with mujoco.Renderer(model, height, width) as renderer:
-        for _, row in episode.sort_values("step").iloc[::every].iterrows():
+        for _, row in rows.iterrows():
             data.qpos[:N_JOINTS] = [row[f"q_{j}"] for j in range(N_JOINTS)]
             if "obj_x" in row:
                 data.qpos[N_JOINTS : N_JOINTS + 3] = [row["obj_x"], row["obj_y"], row["obj_z"]]
@@ -42,7 +62,9 @@ def render_episode(
                 data.qpos[N_JOINTS + 3 : N_JOINTS + 7] = [row[column] for column in OBJECT_QUAT]
             data.mocap_pos[goal_body] = [row["goal_x"], row["goal_y"], row["goal_z"]]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera)
+            lookat, view.distance, view.azimuth, view.elevation = (camera or (lambda _: OVERVIEW))(row)
+            view.lookat[:] = lookat
+            renderer.update_scene(data, view, options)
             frames.append(renderer.render().copy())
     return np.stack(frames)
 

@@ -7,9 +7,13 @@ started on, or beside that line. Look at these before changing the recipe.
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
     python scripts/push_episodes.py outputs/runs/push/jv/seed0 --by-distance
+    python scripts/push_episodes.py outputs/runs/push/jv/seed0 --frames stalls.png --outcome "closer, not in"
 
 --by-distance groups the episodes by how far the box started from its goal (DISTANCE_BINS) instead of
 by outcome: episodes, success share, and the median distance the box moved and ended from its goal.
+--frames draws the first --count episodes of --outcome as one PNG: a row per episode, a frame at each of
+FRAME_STEPS of it, close up at the box and seen across the line from its start to its goal, with the
+hand's and fingers' collision boxes drawn (the visual meshes hide where they touch the box).
 
 Outcomes, in this order (the first that applies): success; never reached (the hand never came within
 task.rewards.exact_epsilon of the box, where r_exact pays); box still (it moved less than 3 cm);
@@ -35,6 +39,8 @@ STILL = 0.03  # m: a box that moved less than this in its episode was not pushed
 DISTANCE_BINS = (0.0, 0.15, 0.2, 0.25, 0.3, 0.4, 1.0)  # m, box start to goal (goals are >= 0.1 m away)
 TAIL = 50  # steps: "at the end" is the mean over an episode's last TAIL steps
 STALLED = 0.9  # an episode's box stalled at the step by which it made this share of its progress to the goal
+FRAME_STEPS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)  # --frames: where in an episode each frame is, as a share of its steps
+CLOSE_UP = (0.35, -5.0)  # --frames: the camera's distance (m) from the box and its elevation (degrees)
 
 
 def episodes(
@@ -142,12 +148,46 @@ def by_distance(table: pd.DataFrame) -> pd.DataFrame:
     return summary
 
 
+def frame_grid(evaluation: pd.DataFrame, episode_ids, width: int = 320, height: int = 240) -> np.ndarray:
+    """One image (rows x FRAME_STEPS frames, RGB) of the given episodes of an eval_sim table, each frame
+    looking at the box across the line from its start to its goal, from the side away from the robot."""
+    from pipeline.video import render_rows
+
+    rows = []
+    for episode in episode_ids:
+        steps = evaluation[evaluation["episode"] == episode].sort_values("step")
+        first = steps.iloc[0]
+        line = np.degrees(np.arctan2(first["goal_y"] - first["obj_y"], first["goal_x"] - first["obj_x"]))
+        azimuth = min(line + 90.0, line - 90.0, key=lambda a: np.cos(np.radians(a)))  # the camera beyond the box
+        picked = steps.iloc[[round(share * (len(steps) - 1)) for share in FRAME_STEPS]]
+        frames = render_rows(
+            "push",
+            picked,
+            width,
+            height,
+            camera=lambda row: ((row["obj_x"], row["obj_y"], 0.05), CLOSE_UP[0], azimuth, CLOSE_UP[1]),
+            collision_geoms=True,
+        )
+        rows.append(np.concatenate(list(frames), axis=1))
+    return np.concatenate(rows, axis=0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dirs", type=Path, nargs="+", help="push run folders with eval_sim.parquet and config.yaml")
     parser.add_argument("--label", default="", help="a name for the runs, copied into every line")
     parser.add_argument("--by-distance", action="store_true", help="group by the box's start-to-goal distance")
+    parser.add_argument("--frames", type=Path, help="draw --count episodes of --outcome into this PNG (one run)")
+    parser.add_argument("--outcome", default="closer, not in", help=f"--frames' episodes: one of {', '.join(OUTCOMES)}")
+    parser.add_argument("--count", type=int, default=3, help="--frames: how many episodes (the first of the outcome)")
     args = parser.parse_args()
+    if args.frames is not None:
+        if len(args.run_dirs) != 1:
+            parser.error(f"--frames draws one run's episodes; got {len(args.run_dirs)} run folders")
+        if args.outcome not in OUTCOMES:
+            parser.error(f"--outcome {args.outcome!r} is unknown; valid: {', '.join(OUTCOMES)}")
+        if args.count < 1:
+            parser.error(f"--count {args.count} must be at least 1")
     for run in args.run_dirs:
         for name in ("eval_sim.parquet", "config.yaml"):
             if not (run / name).is_file():
@@ -156,13 +196,25 @@ def main() -> None:
         task = OmegaConf.load(run / "config.yaml").task
         if task.name != "push":
             parser.error(f"{run} is a {task.name} run; this script reads push runs")
+        evaluation = pd.read_parquet(run / "eval_sim.parquet")
         table = episodes(
-            pd.read_parquet(run / "eval_sim.parquet"),
+            evaluation,
             task.rewards.exact_epsilon,
             task.object_high[0],
             task.rewards.get("push_approach_offset", 0.0),
             task.object_half_size,
         )
+        if args.frames is not None:
+            chosen = table.loc[table["outcome"] == args.outcome, "episode"].head(args.count).tolist()
+            if not chosen:
+                parser.error(f"{run} has no {args.outcome!r} episode; it has {sorted(set(table['outcome']))}")
+            import imageio.v2 as imageio
+
+            imageio.imwrite(args.frames, frame_grid(evaluation, chosen))
+            print(
+                json.dumps({"run": str(run), "frames": str(args.frames), "outcome": args.outcome, "episodes": chosen})
+            )
+            continue
         if args.by_distance:
             for distance, row in by_distance(table).iterrows():
                 values = {k: round(float(v), 4) for k, v in row.items()} | {"episodes": int(row["episodes"])}

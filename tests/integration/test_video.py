@@ -6,12 +6,15 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 from pipeline_runs import TINY, cli, output
+
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.integration
 
@@ -69,3 +72,34 @@ def test_a_push_video_draws_the_box_turned_as_recorded():
     result = subprocess.run([sys.executable, "-c", RENDER_A_TURNED_BOX], capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr
     assert int(result.stdout.strip().splitlines()[-1]) > 50  # pixels that differ, where the box's corners are
+
+
+def test_push_episodes_draws_an_outcomes_episodes_as_one_png(tmp_path):
+    """scripts/push_episodes.py --frames: a row of FRAME_STEPS close-up frames per episode of the outcome,
+    and a one-line error naming the outcomes a run has when it has none of the one asked for."""
+    import pandas as pd
+    from omegaconf import OmegaConf
+
+    from pipeline.compose import compose_config
+
+    steps = 30
+    box = np.linspace(0.5, 0.45, steps)  # pushed 5 cm toward its goal, 10 cm short of it: "closer, not in"
+    rows = {"episode": 0, "step": np.arange(steps), "success": False, "obj_x": box, "obj_y": 0.0, "obj_z": 0.03}
+    rows |= {"goal_x": 0.35, "goal_y": 0.0, "goal_z": 0.03, "ee_x": box + 0.05, "ee_y": 0.0, "ee_z": 0.07}
+    rows |= {f"q_{j}": q for j, q in enumerate([0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.8])} | {
+        f"dq_{j}": 0.0 for j in range(7)
+    }
+    run = tmp_path / "run"
+    run.mkdir()
+    pd.DataFrame(rows).to_parquet(run / "eval_sim.parquet")
+    OmegaConf.save(compose_config(["task=push"]), run / "config.yaml")
+    script = [sys.executable, str(ROOT / "scripts" / "push_episodes.py"), str(run), "--frames", str(tmp_path / "f.png")]
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    result = subprocess.run(script, capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    image = imageio.imread(tmp_path / "f.png")
+    assert image.shape == (240, 6 * 320, 3) and image.std() > 1.0
+    assert not np.array_equal(image[:, :320], image[:, -320:])  # the box moved between the first and last frame
+    missing = subprocess.run([*script, "--outcome", "success"], capture_output=True, text=True, env=env)
+    assert missing.returncode == 2
+    assert "has no 'success' episode; it has ['closer, not in']" in missing.stderr.strip().splitlines()[-1]
