@@ -56,13 +56,27 @@ ADDED_LATER = {
     ("task", "chain_episodes_after"): 0,
 }
 
+#: Config keys that do nothing unless another (boolean) key is true: while it is false they are left out
+#: of the hashes too, so a setup that switches a feature off hashes as one that never had it.
+ONLY_WITH = {("task", "chain_episodes_after"): ("task", "chain_episodes")}
+
+
+def _section(setup: dict, parents) -> dict:
+    for name in parents:
+        setup = setup[name]
+    return setup
+
 
 def drop_added_later(setup: dict) -> None:
+    """Leaves out of a setup (in place) the keys of ADDED_LATER at their neutral value and the keys of
+    ONLY_WITH whose switch is off."""
+    for path, (*switch_parents, switch) in ONLY_WITH.items():
+        *parents, key = path
+        if not _section(setup, switch_parents).get(switch, False):
+            _section(setup, parents).pop(key, None)
     for path, neutral in ADDED_LATER.items():
         *parents, key = path
-        section = setup
-        for name in parents:
-            section = section[name]
+        section = _section(setup, parents)
         if section.get(key, neutral) == neutral:
             section.pop(key, None)
 
@@ -214,7 +228,7 @@ class TaskConfig:
     min_goal_distance: float = 0.0
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
     chain_episodes: bool = False  # push training: boxes start where the last episode left them (the evaluation's rule)
-    chain_episodes_after: int = 0  # with chain_episodes: chain only from this many training frames on
+    chain_episodes_after: int = 0  # with chain_episodes: chain only from this many training frames on (else unused)
     frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
     torque_extra_layers: list[int] = MISSING  # prepended for torque spaces (jt), as the paper does
@@ -236,10 +250,6 @@ class TaskConfig:
         _require(
             self.chain_episodes_after >= 0,
             f"task.chain_episodes_after={self.chain_episodes_after} must be >= 0 frames (0: chain from the start)",
-        )
-        _require(
-            self.chain_episodes or self.chain_episodes_after == 0,
-            f"task.chain_episodes_after={self.chain_episodes_after} chains from then on only with task.chain_episodes=true",
         )
         self.rewards.check()
         self.ppo.check()

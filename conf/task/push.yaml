@@ -14,9 +14,10 @@ min_goal_distance: 0.1      # m, goals at least this far from the object's start
 max_eval_distance: 0.0      # m, evaluation resets the object once it is this far outside the goal area: 0, the paper's
                             # "outside of the predefined area" (0.1 kept boxes up to 10 cm beyond it, where none of
                             # jv's 21 such starts in 108 succeeded; docs/learning.md, push item 19)
-chain_episodes: false       # training: each box starts where its last episode left it, by the evaluation's rule
-                            # (on: cp 31% in eval_sim at 6M, against 54% off; docs/learning.md, push item 11)
-chain_episodes_after: 0     # frames: with chain_episodes on, training chains only from this many frames on (0: from the start)
+chain_episodes: true        # training: each box starts where its last episode left it, by the evaluation's rule, from
+chain_episodes_after: 3_000_000  # this many frames on (fresh starts before): in eval_sim at 6M jv s0 55% -> 69%, s1 55% -> 62%,
+                            # cp s1 75% -> 82%, s0 71% -> 69%, MI-dCP s0 37% -> 44%; chained from the start the slow
+                            # learners fell (jv s0 15%, MI-dCP s0 16%) (docs/learning.md, push item 24)
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
                              # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12)
 network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,

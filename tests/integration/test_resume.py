@@ -124,6 +124,7 @@ D327619_VALUES = {
         "task.ppo.epochs=5",
         "task.max_eval_distance=0.1",  # ea6f3e4: the paper's reset rule; training reads it only when chained
         "task.rewards.push_approach_offset=0.0",  # push item 21: r_dist and r_exact aim 5 cm behind the box
+        "task.chain_episodes=false",  # push item 24: training chains its boxes from 3M frames on
     ],
 }
 #: The same for the spaces' own values changed since.

@@ -184,10 +184,6 @@ def test_velocity_fraction_of_exactly_one_is_valid():
         ("sim.physics_hz=1000", r"sim.physics_hz=1000.0 must be a positive integer multiple of sim.policy_hz=60.0"),
         ("task.rewards.length_scale=0", r"task.rewards.length_scale=0.0 must be > 0"),
         ("task=push task.rewards.exact_stillness=-1", r"task.rewards.exact_stillness=-1.0 must be >= 0"),
-        (
-            "task=push task.chain_episodes_after=4096",
-            r"task.chain_episodes_after=4096 chains from then on only with task.chain_episodes=true",
-        ),
         ("real.backend=robot", r"real.backend='robot' is unknown; valid: twin, log"),
         (
             "stages=[train,deploy]",
@@ -268,3 +264,17 @@ def test_defaults():
     assert (cfg.task.name, cfg.action_space.name, cfg.seed) == ("reach", "jv", 0)
     assert (cfg.sim.physics_hz, cfg.sim.policy_hz) == (120, 60)
     assert cfg.real.backend == "twin" and cfg.real.twin["physics_hz"] == 1000
+
+
+def test_a_switched_off_feature_hashes_as_a_setup_that_never_had_it():
+    """config.ONLY_WITH: task.chain_episodes_after does nothing while task.chain_episodes is false, so it is
+    left out of the fingerprint then (a run that switches chaining off resumes as one from before it)."""
+    from pipeline.compose import load_config
+    from pipeline.rl import ppo
+
+    def fingerprint(chain: bool, after: int) -> str:
+        overrides = ["task=push", f"task.chain_episodes={str(chain).lower()}", f"task.chain_episodes_after={after}"]
+        return ppo.fingerprint(load_config(overrides))
+
+    assert fingerprint(False, 3_000_000) == fingerprint(False, 0)
+    assert len({fingerprint(False, 0), fingerprint(True, 0), fingerprint(True, 3_000_000)}) == 3
