@@ -80,7 +80,7 @@ def _rows(record: dict, episode: np.ndarray, step: int) -> dict[str, np.ndarray]
     for key, array in (("ee", record["ee"]), ("goal", record["goal"]), ("obj", record["obj"])):
         if array is not None:
             rows |= {f"{key}_{axis}": array[:, i] for i, axis in enumerate("xyz")}
-    if record.get("obj_quat") is not None:
+    if record["obj_quat"] is not None:
         rows |= {column: record["obj_quat"][:, i] for i, column in enumerate(OBJECT_QUAT)}
     rows["reward"], rows["success"] = record["reward"], record["success"]
     rows |= {f"viol_{name}": record["viol"][name] for name in CONSTRAINTS}

@@ -48,6 +48,7 @@ def render_rows(
     model = load_scene(task, 1.0 / 120)
     data = mujoco.MjData(model)
     goal_body = model.body("goal").mocapid[0]
+    camera = camera or (lambda _: OVERVIEW)
     view = mujoco.MjvCamera()
     options = mujoco.MjvOption()
     if collision_geoms:
@@ -62,7 +63,7 @@ def render_rows(
                 data.qpos[N_JOINTS + 3 : N_JOINTS + 7] = [row[column] for column in OBJECT_QUAT]
             data.mocap_pos[goal_body] = [row["goal_x"], row["goal_y"], row["goal_z"]]
             mujoco.mj_forward(model, data)
-            lookat, view.distance, view.azimuth, view.elevation = (camera or (lambda _: OVERVIEW))(row)
+            lookat, view.distance, view.azimuth, view.elevation = camera(row)
             view.lookat[:] = lookat
             renderer.update_scene(data, view, options)
             frames.append(renderer.render().copy())

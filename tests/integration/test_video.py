@@ -19,9 +19,13 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.integration
 
 
+def _without_gl() -> dict[str, str]:
+    """This environment with MUJOCO_GL unset, as a user's shell has it (the code picks its GL backend)."""
+    return {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+
+
 def test_video_written_and_logged(tmp_path):
     root, uri = tmp_path / "out", f"sqlite:///{tmp_path / 'mlflow.db'}"
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     result = cli(
         [
             "stages=[train,eval_sim]",
@@ -33,7 +37,7 @@ def test_video_written_and_logged(tmp_path):
             *TINY,
         ],
         cwd=tmp_path,
-        env=env,
+        env=_without_gl(),
     )
     assert result.returncode == 0, output(result)
 
@@ -54,12 +58,13 @@ def test_video_written_and_logged(tmp_path):
 
 RENDER_A_TURNED_BOX = """
 import numpy as np, pandas as pd
+from pipeline.trajectories import OBJECT_QUAT
 from pipeline.video import render_episode
 row = {"episode": 0, "step": 0, "obj_x": 0.5, "obj_y": 0.0, "obj_z": 0.03, "goal_x": 0.6, "goal_y": 0.0, "goal_z": 0.03}
 row |= {f"q_{j}": q for j, q in enumerate([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])}
 frames = {}
 for name, quat in (("upright", None), ("turned", [np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8)])):
-    episode = dict(row) | ({} if quat is None else dict(zip(("obj_qw", "obj_qx", "obj_qy", "obj_qz"), quat)))
+    episode = dict(row) | ({} if quat is None else dict(zip(OBJECT_QUAT, quat)))
     frames[name] = render_episode("push", pd.DataFrame([episode]), fps=60, policy_hz=60)
 print(int(np.abs(frames["upright"].astype(int) - frames["turned"]).sum(axis=-1).astype(bool).sum()))
 """
@@ -68,8 +73,9 @@ print(int(np.abs(frames["upright"].astype(int) - frames["turned"]).sum(axis=-1).
 def test_a_push_video_draws_the_box_turned_as_recorded():
     """The box's recorded orientation (obj_qw..obj_qz) is drawn: a box turned 45 degrees about the vertical
     renders differently from one without those columns (drawn upright and unturned)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    result = subprocess.run([sys.executable, "-c", RENDER_A_TURNED_BOX], capture_output=True, text=True, env=env)
+    result = subprocess.run(
+        [sys.executable, "-c", RENDER_A_TURNED_BOX], capture_output=True, text=True, env=_without_gl()
+    )
     assert result.returncode == 0, result.stderr
     assert int(result.stdout.strip().splitlines()[-1]) > 50  # pixels that differ, where the box's corners are
 
@@ -94,7 +100,7 @@ def test_push_episodes_draws_an_outcomes_episodes_as_one_png(tmp_path):
     pd.DataFrame(rows).to_parquet(run / "eval_sim.parquet")
     OmegaConf.save(compose_config(["task=push"]), run / "config.yaml")
     script = [sys.executable, str(ROOT / "scripts" / "push_episodes.py"), str(run), "--frames", str(tmp_path / "f.png")]
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env = _without_gl()
     result = subprocess.run(script, capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr
     image = imageio.imread(tmp_path / "f.png")
