@@ -13,7 +13,7 @@ today's defaults (docs/bench/learning.jsonl, rows whose setup id is the pair's c
 pair's median training time x 5 seeds (a pair not measured yet: its task's median, named in
 `unmeasured`), plus the twin stages the study adds per pair (docs/bench/eval_stages.jsonl: eval_real
 for real.select_top_k seeds, the gap stage for real.gap_top_k, scaled to today's eval.episodes), two runs at a time when the rows were
-measured at one thread each (2 cores):
+measured at one thread each (2 cores; rows at other thread counts are left out while one-thread rows exist):
 
     {"sweep", "runs", "wall_s", "per_run_s", "jobs", "train_s_median", "unmeasured"}
 
@@ -64,6 +64,8 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
     from pipeline.compose import compose_config, load_config
 
     real = load_config(["+sweep=paper"]).real  # the study sends select_top_k seeds to the robot, gap_top_k to the gap
+    if (rows["threads"] == 1).any():  # the study's runs go two at a time on one thread each: a run timed
+        rows = rows[rows["threads"] == 1]  # alone on more threads would otherwise make every run count alone
     total, medians, unmeasured, threads = 0.0, {}, [], set()
     for task in ("reach", "push"):
         per_space = {}

@@ -155,9 +155,9 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
     from learning import setup_id
     from sweep import estimate
 
-    def row(task, space, seconds, setup=None):
+    def row(task, space, seconds, setup=None, threads=1):
         setup = setup or setup_id(compose_config([f"task={task}", f"action_space={space}"]))
-        return {"task": task, "action_space": space, "seconds": seconds, "threads": 1, "setup": setup}
+        return {"task": task, "action_space": space, "seconds": seconds, "threads": threads, "setup": setup}
 
     rows = pd.DataFrame(
         [
@@ -165,6 +165,7 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
             row("reach", "cp", 300.0),
             row("reach", "jp", 9999.0, setup="old"),
             row("push", "cp", 1000.0),
+            row("push", "jv", 10.0, threads=2),  # timed alone on 2 threads: not how the study runs, left out
         ]
     )
     stages = [
@@ -177,7 +178,7 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
     assert out["jobs"] == 2 and out["runs"] == 130  # one-thread runs, two at a time
     assert out["wall_s"] == round((reach + push) / 2)
     assert out["train_s_median"] == {"reach": 200, "push": 1000}
-    assert "reach/jp" in out["unmeasured"] and "reach/jv" not in out["unmeasured"]
+    assert "reach/jp" in out["unmeasured"] and "reach/jv" not in out["unmeasured"] and "push/jv" in out["unmeasured"]
 
 
 def test_plot_learning_draws_the_committed_curves(tmp_path):
