@@ -37,7 +37,8 @@ tune:
                                       # 108 episodes cannot tell apart (docs/bench/tune.jsonl, docs/learning.md push item 15)
       params:
         task.ppo.lr: tag(log, interval(1e-4, 1e-3))
-        task.ppo.epochs: range(5, 12)                  # 5 to 12: 3 did worse than 5, 10 better (docs/learning.md push item 16)
+        task.ppo.epochs: range(3, 10)                  # 3 to 10: at 128 worlds 3 did worse than 5 and 10 better (push item 16),
+                                                       # at 256 worlds 5 (push item 29)
         task.ppo.init_log_std: interval(-1.5, -0.3)
         task.rewards.length_scale: interval(0.1, 0.5)   # the hand starts 0.46-0.56 m from the box
         task.rewards.push: interval(2.0, 10.0)          # r_push against r_dist + r_exact

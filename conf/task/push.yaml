@@ -19,7 +19,8 @@ chain_episodes_after: 3_000_000  # this many frames on (fresh starts before): in
                             # cp s1 75% -> 82%, s0 71% -> 69%, MI-dCP s0 37% -> 44%; chained from the start the slow
                             # learners fell (jv s0 15%, MI-dCP s0 16%) (docs/learning.md, push item 24)
 frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
-                             # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12)
+                             # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12);
+                             # at 256 worlds and 5 epochs jv s0 85% at 6M, 96% at 12M (3218 s two at a time; push item 29)
 network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,
                             # cp 54% -> 69%, a 6M run of jv 2622 -> 590 s (docs/learning.md, push item 12)
 torque_extra_layers: [1024, 1024]
@@ -41,14 +42,14 @@ rewards:
   collision: 1.0            # lambda_c, end effector below collision_height
   collision_height: 0.02    # m above the table
 ppo:
-  n_envs: 128
+  n_envs: 256               # 8192 frames a batch, 5 epochs of 4 minibatches: half the update per frame of 128 worlds x 10
+                            # epochs, and fresher data: in eval_sim at 6M jv s0 69% -> 85%, MI-dCP s0 44% -> 59%, cp s0
+                            # 69% -> 56%, a run 1527-1579 s against 2549-3313 two at a time (docs/learning.md, push item 29)
   steps_per_env: 32         # reach's 32 steps and lr 3e-4: the hand reached the box in 0.75M frames, with 64 steps x 4
                             # epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
-  epochs: 10                # 5 before: at 10, seed 0 of MI-dJV 6% -> 35% in eval_sim, jv seed 1 21% -> 26%, cp 69% -> 69%,
-                            # MI-dCP 20% -> 18%, training success rising far sooner in all; 3 did worse (jv 70% -> 46%)
-                            # (docs/learning.md, push item 16)
-  minibatches: 2            # of 2048: the same eval_sim success as 4 of 1024 (22%), 18% faster (a bf16 update costs
-                            # 33 us a sample at 2048, 48 at 1024: python bench/ppo_update.py --tasks push --minibatch 1024 2048)
+  epochs: 5                 # at 128 worlds 10 beat 5 (MI-dJV s0 6% -> 35%, docs/learning.md push item 16); at 256 only 5
+  minibatches: 4            # of 2048 (10 epochs not measured at 256 worlds), as before (a bf16 update costs 33 us a sample at 2048, 48 at 1024:
+                            # python bench/ppo_update.py --tasks push --minibatch 1024 2048)
   lr: 3.0e-4
   gamma: 0.99
   gae_lambda: 0.95

@@ -44,7 +44,7 @@ def test_sampled_values_lie_in_their_declared_ranges():
         trial = study.ask()
         search_space(cfg, trial)
         assert 1e-4 <= trial.params["task.ppo.lr"] <= 1e-3
-        assert trial.params["task.ppo.epochs"] in range(5, 13)  # range(5, 12) of the Optuna sweeper: 5 to 12
+        assert trial.params["task.ppo.epochs"] in range(3, 11)  # range(3, 10) of the Optuna sweeper: 3 to 10
         assert 2.0 <= trial.params["task.rewards.push"] <= 10.0
 
 
