@@ -43,8 +43,8 @@ rewards:
   collision_height: 0.02    # m above the table
 ppo:
   n_envs: 256               # 8192 frames a batch, 5 epochs of 4 minibatches: half the update per frame of 128 worlds x 10
-                            # epochs, and fresher data: in eval_sim at 6M jv s0 69% -> 85%, MI-dCP s0 44% -> 59%, cp s0
-                            # 69% -> 56%, a run 1527-1579 s against 2549-3313 two at a time (docs/learning.md, push item 29)
+                            # epochs, and fresher data: in eval_sim at 6M jv s0 69% -> 85%, MI-dCP s0 44% -> 59%, OI-dCV s0
+                            # 42% -> 57%, cp s0 69% -> 56%, a run 1457-1579 s against 2549-3313 two at a time (docs/learning.md, push item 29)
   steps_per_env: 32         # reach's 32 steps and lr 3e-4: the hand reached the box in 0.75M frames, with 64 steps x 4
                             # epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
   epochs: 5                 # at 128 worlds 10 beat 5 (MI-dJV s0 6% -> 35%, docs/learning.md push item 16); at 256 only 5
