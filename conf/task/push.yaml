@@ -47,8 +47,8 @@ ppo:
                             # 42% -> 57%, cp s0 69% -> 56%, a run 1457-1579 s against 2549-3313 two at a time (docs/learning.md, push item 29)
   steps_per_env: 32         # reach's 32 steps and lr 3e-4: the hand reached the box in 0.75M frames, with 64 steps x 4
                             # epochs at lr 2e-4 it had not (docs/bench/learning.jsonl, bench/learning.py)
-  epochs: 5                 # at 128 worlds 10 beat 5 (MI-dJV s0 6% -> 35%, docs/learning.md push item 16); at 256 only 5
-  minibatches: 4            # of 2048 (10 epochs not measured at 256 worlds), as before (a bf16 update costs 33 us a sample at 2048, 48 at 1024:
+  epochs: 5                 # at 128 worlds 10 beat 5 (MI-dJV s0 6% -> 35%, docs/learning.md push item 16); at 256 only 5 is measured
+  minibatches: 4            # of 2048, as before (a bf16 update costs 33 us a sample at 2048, 48 at 1024:
                             # python bench/ppo_update.py --tasks push --minibatch 1024 2048)
   lr: 3.0e-4
   gamma: 0.99
