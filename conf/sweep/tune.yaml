@@ -33,7 +33,7 @@ tune:
         task.rewards.smoothness: tag(log, interval(2e-3, 0.5))  # 0.3-0.4 made jv transfer, not OI-dJV learn (docs/real_robot.md)
     push:
       spaces: [jv, cp, mi_delta_cp]   # the spaces item 2 of the learning issue measures over 3 seeds
-      frames: 6_000_000               # the default: at 3M, trials 0-3 (today's values among them) ended at 3-6%, which
+      frames: 6_000_000               # half the default (12M): at 3M, trials 0-3 (today's values among them) ended at 3-6%, which
                                       # 108 episodes cannot tell apart (docs/bench/tune.jsonl, docs/learning.md push item 15)
       params:
         task.ppo.lr: tag(log, interval(1e-4, 1e-3))

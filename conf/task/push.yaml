@@ -15,12 +15,12 @@ max_eval_distance: 0.0      # m, evaluation resets the object once it is this fa
                             # "outside of the predefined area" (0.1 kept boxes up to 10 cm beyond it, where none of
                             # jv's 21 such starts in 108 succeeded; docs/learning.md, push item 19)
 chain_episodes: true        # training: each box starts where its last episode left it, by the evaluation's rule, from
-chain_episodes_after: 3_000_000  # this many frames on (fresh starts before): in eval_sim at 6M jv s0 55% -> 69%, s1 55% -> 62%,
-                            # cp s1 75% -> 82%, s0 71% -> 69%, MI-dCP s0 37% -> 44%; chained from the start the slow
-                            # learners fell (jv s0 15%, MI-dCP s0 16%) (docs/learning.md, push item 24)
-frames: 6_000_000            # the default training budget (train.frames), environment steps summed over worlds: jv 74% of the
-                             # chained eval_sim episodes at 6M, 58% at 10M (docs/learning.md, push item 12);
-                             # at 256 worlds and 5 epochs jv s0 85% at 6M, 96% at 12M (3218 s two at a time; push item 29)
+chain_episodes_after: 6_000_000  # this many frames on (fresh starts before), half the budget: at 6M (chaining from 3M) in eval_sim
+                            # jv s0 55% -> 69%, s1 55% -> 62%, cp s1 75% -> 82%, s0 71% -> 69%, MI-dCP s0 37% -> 44% against
+                            # none; chained from the start the slow learners fell (jv s0 15%, MI-dCP s0 16%) (docs/learning.md, push item 24)
+frames: 12_000_000           # the default training budget (train.frames), environment steps summed over worlds: in eval_sim
+                             # seed 0 at 6M -> 12M jv 85% -> 96%, cp 56% -> 92%, MI-dCP 59% -> 52%, a run 3163-3240 s two at a
+                             # time (docs/learning.md, push item 31)
 network: [256, 256, 256]    # the paper's (1024, 1024, 512, 256, 128) learned no better and updated 6x slower: jv 70% -> 74%,
                             # cp 54% -> 69%, a 6M run of jv 2622 -> 590 s (docs/learning.md, push item 12)
 torque_extra_layers: [1024, 1024]
