@@ -124,7 +124,7 @@ D327619_VALUES = {
         "task.ppo.epochs=5",
         "task.max_eval_distance=0.1",  # ea6f3e4: the paper's reset rule; training reads it only when chained
         "task.rewards.push_approach_offset=0.0",  # push item 21: r_dist and r_exact aim 5 cm behind the box
-        "task.chain_episodes=false",  # push item 24: training chains its boxes from 3M frames on
+        "task.chain_episodes=false",  # push items 24, 31: training chains its boxes, now from 6M frames on
         "task.ppo.n_envs=128",  # push item 29: 256 worlds at 5 epochs of 4 minibatches
     ],
 }
