@@ -27,6 +27,20 @@ TASK_NAMES = ("reach", "push")
 REAL_BACKENDS = ("twin", "log", "franka")
 FRANKA_REALTIME = ("enforce", "ignore")
 PRECISIONS = ("auto", "fp32", "bf16")
+
+
+def _scaled(value, factor) -> int:
+    """`${scaled:${train.frames},0.5}`: a whole number that follows another config value, so that a
+    schedule scales with the budget (conf/task/push.yaml's task.chain_episodes_after)."""
+    try:
+        return int(float(value) * float(factor))
+    except ValueError:
+        raise ValueError(
+            f"scaled:{value},{factor} needs two numbers (e.g. ${{scaled:${{train.frames}},0.5}})"
+        ) from None
+
+
+OmegaConf.register_new_resolver("scaled", _scaled, replace=True)
 PROGRESS = ("auto", "bar", "log", "none")
 
 
@@ -228,7 +242,8 @@ class TaskConfig:
     min_goal_distance: float = 0.0
     max_eval_distance: float = 0.0  # push evaluation: reset the object when it leaves the area by more than this
     chain_episodes: bool = False  # push training: boxes start where the last episode left them (the evaluation's rule)
-    chain_episodes_after: int = 0  # with chain_episodes: chain only from this many training frames on (else unused)
+    chain_episodes_after: int = 0  # with chain_episodes: chain only from this many training frames on (else unused);
+    # push's default follows the budget, ${scaled:${train.frames},0.5}
     frames: int = MISSING  # the task's default training budget (train.frames)
     network: list[int] = MISSING
     torque_extra_layers: list[int] = MISSING  # prepended for torque spaces (jt), as the paper does

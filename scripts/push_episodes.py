@@ -1,8 +1,9 @@
 """How a push run's evaluation episodes end, from its eval_sim.parquet: each episode in one outcome,
 and for each outcome how far the box started and ended from its goal, whether the hand held at the box
 at the end and where (behind the box, pushing toward the goal, or beside or in front of it; above its top
-face or below it), when the box stopped moving, and where it missed: short of its goal along the line it
-started on, or beside that line. Look at these before changing the recipe.
+face or below it), how far the hand was tilted from pointing straight down, when the box stopped moving,
+and where it missed: short of its goal along the line it started on, or beside that line. Look at these
+before changing the recipe.
 
     python scripts/push_episodes.py outputs/runs/push/jv/seed0
     python scripts/push_episodes.py outputs/runs/push/*/seed0 --label "10 epochs"
@@ -43,6 +44,17 @@ FRAME_STEPS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)  # --frames: where in an episode ea
 CLOSE_UP = (0.35, -5.0)  # --frames: the camera's distance (m) from the box and its elevation (degrees)
 
 
+def hand_tilt(evaluation: pd.DataFrame) -> np.ndarray:
+    """Per row of an eval_sim table (columns q_0..q_6): the angle in degrees between the tool's approach
+    axis (the tcp site's z, straight down at q_def) and straight down, by forward kinematics."""
+    from pipeline.robot.kinematics import PandaKinematics
+    from pipeline.robot.model import load_scene
+
+    q = evaluation[[f"q_{j}" for j in range(7)]].to_numpy()
+    down = -PandaKinematics(load_scene("push", 1.0 / 120))(q).rotation[:, 2, 2]  # cosine of z_tool and -z
+    return np.degrees(np.arccos(np.clip(down, -1.0, 1.0)))
+
+
 def episodes(
     evaluation: pd.DataFrame,
     reach_radius: float,
@@ -50,10 +62,11 @@ def episodes(
     approach_offset: float = 0.0,
     box_half_size: float = 0.03,
 ) -> pd.DataFrame:
-    """One row per episode of an eval_sim table (columns episode, step, success, ee_*, obj_*, goal_*, dq_*):
-    its outcome (OUTCOMES), distances in m, and `stalled_step`, the step by which the box had made
-    STALLED of its progress toward the goal (NaN where it made none). The hand is at the box within
-    reach_radius of the point approach_offset behind it (r_exact's radius and point)."""
+    """One row per episode of an eval_sim table (columns episode, step, success, ee_*, obj_*, goal_*, dq_*,
+    and hand_tilt if it has one, from hand_tilt()): its outcome (OUTCOMES), distances in m, and
+    `stalled_step`, the step by which the box had made STALLED of its progress toward the goal (NaN where
+    it made none). The hand is at the box within reach_radius of the point approach_offset behind it
+    (r_exact's radius and point)."""
     rows = []
     for episode, steps in evaluation.sort_values(["episode", "step"]).groupby("episode", sort=True):
         obj = steps[["obj_x", "obj_y", "obj_z"]].to_numpy()
@@ -61,6 +74,7 @@ def episodes(
         goal = goal3[0, :2]
         ee = steps[["ee_x", "ee_y", "ee_z"]].to_numpy()
         dq = steps[[c for c in steps.columns if c.startswith("dq_")]].to_numpy()
+        tilt = steps["hand_tilt"].to_numpy() if "hand_tilt" in steps else np.full(len(steps), np.nan)
         to_goal = np.linalg.norm(obj[:, :2] - goal, axis=1)
         hand_box = np.linalg.norm(ee - approach_point(obj, goal3, approach_offset), axis=1)
         height = ee[-TAIL:, 2] - obj[-TAIL:, 2] - box_half_size  # the tool centre point over the box's top face
@@ -101,6 +115,7 @@ def episodes(
                 "hand_behind_end": float(np.median(behind)),  # cosine of hand-to-box against box-to-goal: 1 behind
                 "hand_above_top_end": float((height > 0).mean()),
                 "hand_height_end": float(np.median(height)),
+                "hand_tilt_end": float(np.median(tilt[-TAIL:])),  # degrees from pointing straight down
                 "stalled_step": float(np.argmax(progress >= STALLED * progress[-1])) if progress[-1] > 0 else np.nan,
             }
         )
@@ -125,6 +140,7 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
             "hand_behind_end": groups["hand_behind_end"].median(),
             "hand_above_top_end": groups["hand_above_top_end"].median(),
             "hand_height_end": groups["hand_height_end"].median(),
+            "hand_tilt_end": groups["hand_tilt_end"].median(),
             "stalled_step": groups["stalled_step"].median(),
         }
     )
@@ -197,6 +213,7 @@ def main() -> None:
         if task.name != "push":
             parser.error(f"{run} is a {task.name} run; this script reads push runs")
         evaluation = pd.read_parquet(run / "eval_sim.parquet")
+        evaluation["hand_tilt"] = hand_tilt(evaluation)
         table = episodes(
             evaluation,
             task.rewards.exact_epsilon,

@@ -35,7 +35,7 @@ tune:
       spaces: [jv, cp, mi_delta_cp]   # the spaces item 2 of the learning issue measures over 3 seeds
       frames: 6_000_000               # half the default (12M): at 3M, trials 0-3 (today's values among them) ended at 3-6%, which
                                       # 108 episodes cannot tell apart (docs/bench/tune.jsonl, docs/learning.md push item 15)
-                                      # Trials at 6M do not chain their episodes (task.chain_episodes_after is 6M frames)
+                                      # A trial chains its episodes from 3M on (task.chain_episodes_after: half of train.frames)
       params:
         task.ppo.lr: tag(log, interval(1e-4, 1e-3))
         task.ppo.epochs: range(3, 10)                  # 3 to 10: at 128 worlds 3 did worse than 5 and 10 better (push item 16),

@@ -15,7 +15,8 @@ max_eval_distance: 0.0      # m, evaluation resets the object once it is this fa
                             # "outside of the predefined area" (0.1 kept boxes up to 10 cm beyond it, where none of
                             # jv's 21 such starts in 108 succeeded; docs/learning.md, push item 19)
 chain_episodes: true        # training: each box starts where its last episode left it, by the evaluation's rule, from
-chain_episodes_after: 6_000_000  # this many frames on (fresh starts before), half the budget: at 6M (chaining from 3M) in eval_sim
+chain_episodes_after: ${scaled:${train.frames},0.5}  # this many frames on (fresh starts before): half the budget train.frames
+                            # (6M of the default 12M; a frames override moves it along). At 6M (chaining from 3M) in eval_sim
                             # jv s0 55% -> 69%, s1 55% -> 62%, cp s1 75% -> 82%, s0 71% -> 69%, MI-dCP s0 37% -> 44% against
                             # none; chained from the start the slow learners fell (jv s0 15%, MI-dCP s0 16%) (docs/learning.md, push item 24)
 frames: 12_000_000           # the default training budget (train.frames), environment steps summed over worlds: in eval_sim

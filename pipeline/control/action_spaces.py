@@ -108,6 +108,10 @@ def point(value) -> str | None:
     return None if len(value) == 3 else f"must have 3 values, got {len(value)}"
 
 
+def angle_or_none(value) -> str | None:
+    return None if value is None or 0 < value <= 180 else "must be in (0, 180] degrees, or null for no bound"
+
+
 @dataclass
 class ActionSpaceConfig:
     """The keys every action space has (conf/action_space/_base.yaml); a base space's `Params`
@@ -409,6 +413,11 @@ class CartesianPosition(BaseSpace):
         position_min: list[float] = param("lower corner of the position target box, m (robot base frame)", point)
         position_max: list[float] = param("upper corner of the position target box, m", point)
         pose_gain: float = param("K_p of the twist K_p (x_d - x), 1/s", positive)
+        max_tilt: Optional[float] = param(
+            "largest tilt of the tool's axis from straight down that a target may ask, degrees (null: any)",
+            angle_or_none,
+            default=None,
+        )
 
         def check(self) -> None:
             super().check()
@@ -428,6 +437,7 @@ class CartesianPosition(BaseSpace):
             controller.nullspace_gain,
             controller.ik_damping,
             default_pose=default_tool_pose(),
+            max_tilt=params.max_tilt,
         )
 
     def __init__(
@@ -439,8 +449,10 @@ class CartesianPosition(BaseSpace):
         nullspace_gain=1.0,
         ik_damping=0.05,
         default_pose: np.ndarray | None = None,
+        max_tilt: float | None = None,
     ):
         self._ik = CartesianVelocity(velocity_fraction, nullspace_gain, ik_damping)
+        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
         self.twist_limit = self._ik.twist_limit
         self.position_min, self.position_max = np.asarray(position_min, float), np.asarray(position_max, float)
         self.pose_gain = pose_gain
@@ -469,7 +481,10 @@ class CartesianPosition(BaseSpace):
 
     def _clip_rotation(self, v_d):
         # Keep the rotation part a valid 6D representation, so a multi-step target cannot drift off it.
-        return rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0))
+        return self._bound_tilt(rotations.from_6d(np.clip(v_d[:, 3:], -1.0, 1.0)))
+
+    def _bound_tilt(self, rotation):
+        return rotation if self.max_tilt is None else rotations.bound_tilt(rotation, self.max_tilt)
 
     def advance(self, reference, delta):
         # Gram-Schmidt in clip() can move a 6D entry about twice as far as its delta: limit the
@@ -481,10 +496,11 @@ class CartesianPosition(BaseSpace):
         angle = np.linalg.norm(step, axis=-1, keepdims=True)
         bound = np.abs(delta[:, 3:].T).max(axis=0)[:, None]  # a reduction across rows runs elementwise
         step = step * np.minimum(1.0, bound / np.maximum(angle, 1e-12))
-        return np.concatenate([self._clip_position(target), rotations.to_6d(rotations.exp_map(step) @ r_ref)], axis=-1)
+        rotation = self._bound_tilt(rotations.exp_map(step) @ r_ref)
+        return np.concatenate([self._clip_position(target), rotations.to_6d(rotation)], axis=-1)
 
     def command(self, v_d, fb):
-        rotation_d = rotations.from_6d(v_d[:, 3:])
+        rotation_d = self._bound_tilt(rotations.from_6d(v_d[:, 3:]))  # a base target (cp) is bounded here
         error = np.concatenate(
             [v_d[:, :3] - fb.ee.position, rotations.log_map(rotation_d @ rotations.transposed(fb.ee.rotation))], axis=-1
         )

@@ -90,7 +90,8 @@ def legacy_action_space(space: dict) -> dict:
 
 def fingerprint(cfg: Config) -> str:
     """What a checkpoint's training depends on: a run folder resumes only a run of the same setup
-    (the budget train.frames may grow; evaluation, tracking and paths may change)."""
+    (the budget train.frames may grow, and with it the schedules over it: the learning rate's annealing
+    and task.chain_episodes_after; evaluation, tracking and paths may change)."""
     import hashlib
     import json
 
@@ -101,6 +102,7 @@ def fingerprint(cfg: Config) -> str:
     kept["action_space"] = legacy_action_space(kept["action_space"])
     drop_added_later(kept)
     kept["task"].pop("frames")  # the task's default budget, which may grow like train.frames
+    kept["task"].pop("chain_episodes_after", None)  # push: half of train.frames (conf/task/push.yaml)
     kept["task"].pop("eval_episodes", None)  # evaluation only
     kept["state_layout"] = STATE_LAYOUT  # a checkpoint's world states must fit this backend's
     kept["precision"] = resolve_precision(cfg.train.precision)  # another precision would not continue exactly

@@ -692,6 +692,53 @@ _quaternion = arrays(np.float64, 4, elements=st.floats(-1, 1, allow_nan=False)).
 _rotvec = arrays(np.float64, 3, elements=st.floats(-1.8, 1.8, allow_nan=False))
 
 
+def _tilt_of(rotation: np.ndarray) -> np.ndarray:
+    """The angle between each rotation's z axis and straight down, by the dot product."""
+    return np.arccos(np.clip(-rotation[..., 2, 2], -1.0, 1.0))
+
+
+@PROPERTY
+@given(_rotvec, st.floats(0.1, 3.0))
+def test_bound_tilt_moves_a_rotation_onto_the_cone_and_keeps_its_heading(rotvec, max_tilt):
+    down = np.diag([1.0, -1.0, -1.0])  # the tool at q_def: z straight down
+    rotation = rodrigues(rotvec) @ down
+    bounded = rotations.bound_tilt(rotation[None], max_tilt)[0]
+    np.testing.assert_allclose(bounded @ bounded.T, np.eye(3), atol=1e-10)
+    tilt = _tilt_of(rotation)
+    assert _tilt_of(bounded) == pytest.approx(min(tilt, max_tilt), abs=1e-7)
+    if tilt <= max_tilt:
+        np.testing.assert_allclose(bounded, rotation, atol=1e-12)
+    else:  # the turn between them is about a horizontal axis: the heading about the vertical is kept
+        turn = rotations.log_map((bounded @ rotation.T)[None])[0]
+        assert abs(turn[2]) < 1e-7 and np.linalg.norm(turn) == pytest.approx(tilt - max_tilt, abs=1e-7)
+
+
+def test_cp_spaces_bound_the_tilt_their_targets_ask():
+    """action_space.max_tilt: a multi-step target turned about x for 300 steps stops at the bound (with
+    none it turns on), and a base cp target tilted beyond it is commanded at the bound."""
+    fb = feedback(np.stack([Q_DEFAULT, Q_DEFAULT]))
+    a = np.zeros((2, 9))
+    a[:, 5] = 1.0  # the z entry of the 6D second column (the tool's y axis): it turns about its x axis
+    for max_tilt, expected in ((30.0, np.radians(30.0)), ("null", None)):
+        sp = space("mi_delta_cp", f"action_space.max_tilt={max_tilt}")
+        sp.reset(fb)
+        for _ in range(300):
+            _, v_d = sp(a, fb)
+        tilt = _tilt_of(rotations.from_6d(v_d[:, 3:]))
+        if expected is None:
+            assert np.all(tilt > np.radians(60.0))
+        else:
+            np.testing.assert_allclose(tilt, expected, atol=1e-9)
+    cp = space("cp", "action_space.max_tilt=5", "controller.ik_damping=1e-7")  # 5 degrees: within the twist limit
+    tilted = rodrigues(np.array([np.radians(20.0), 0.0, 0.0])) @ fb.ee.rotation[0]
+    target = np.r_[fb.ee.position[0], tilted[:, 0], tilted[:, 1]]
+    cp.reset(fb)
+    command, _ = cp(cp.base.unscale(np.stack([target, target])), fb)
+    omega = _twist_of(fb, command.value)[:, 3:]
+    pose_gain = _config("cp").action_space.pose_gain
+    np.testing.assert_allclose(np.linalg.norm(omega, axis=1), pose_gain * np.radians(5.0), rtol=1e-6)
+
+
 @PROPERTY
 @given(_angle, st.floats(-np.pi / 2 + 1e-2, np.pi / 2 - 1e-2), _angle)
 def test_euler_round_trip(roll, pitch, yaw):

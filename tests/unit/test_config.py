@@ -268,13 +268,55 @@ def test_defaults():
 
 def test_a_switched_off_feature_hashes_as_a_setup_that_never_had_it():
     """config.ONLY_WITH: task.chain_episodes_after does nothing while task.chain_episodes is false, so it is
-    left out of the fingerprint then (a run that switches chaining off resumes as one from before it)."""
-    from pipeline.compose import load_config
+    left out of every hash of a setup then (a run that switches chaining off hashes as one from before it)."""
+    from pipeline.config import drop_added_later
+
+    def hashed(chain: bool, after: int) -> dict:
+        overrides = ["task=push", f"task.chain_episodes={str(chain).lower()}", f"task.chain_episodes_after={after}"]
+        setup = OmegaConf.to_container(compose_config(overrides), resolve=True)
+        drop_added_later(setup)
+        return setup["task"]
+
+    assert hashed(False, 3_000_000) == hashed(False, 0)
+    assert "chain_episodes_after" not in hashed(False, 3_000_000)
+    assert hashed(True, 3_000_000)["chain_episodes_after"] == 3_000_000
+
+
+def test_push_chains_its_episodes_from_half_its_budget():
+    """conf/task/push.yaml: task.chain_episodes_after follows train.frames (${scaled:...}), so a shorter run
+    (a tune trial at 6M) chains its second half as the default does; a number given on the command line wins."""
+    default = load_config(["task=push"])
+    assert default.task.chain_episodes_after == default.train.frames // 2
+    assert load_config(["task=push", "train.frames=6000000"]).task.chain_episodes_after == 3_000_000
+    given = load_config(["task=push", "train.frames=6000000", "task.chain_episodes_after=1000"])
+    assert given.task.chain_episodes_after == 1000
+
+
+def test_scaled_names_a_value_that_is_not_a_number():
+    cfg = OmegaConf.create({"frames": "many", "after": "${scaled:${frames},0.5}"})
+    with pytest.raises(Exception, match="scaled:many,0.5 needs two numbers"):
+        cfg.after
+
+
+def test_a_push_run_resumes_with_a_grown_budget():
+    """ppo.fingerprint leaves out the schedules over the budget: a push run resumed with more train.frames
+    (its chain_episodes_after moves with them) continues. bench/learning.py's setup id, which says what a
+    row learned from, keeps the chain point."""
+    import sys
+
     from pipeline.rl import ppo
 
-    def fingerprint(chain: bool, after: int) -> str:
-        overrides = ["task=push", f"task.chain_episodes={str(chain).lower()}", f"task.chain_episodes_after={after}"]
-        return ppo.fingerprint(load_config(overrides))
+    sys.path.insert(0, str(CONF_DIR.parent / "bench"))
+    from learning import setup_id
 
-    assert fingerprint(False, 3_000_000) == fingerprint(False, 0)
-    assert len({fingerprint(False, 0), fingerprint(True, 0), fingerprint(True, 3_000_000)}) == 3
+    short, default, moved = (
+        ["task=push", "train.frames=6000000"],
+        ["task=push"],
+        ["task=push", "task.chain_episodes_after=1000"],
+    )
+    assert (
+        ppo.fingerprint(load_config(short))
+        == ppo.fingerprint(load_config(default))
+        == ppo.fingerprint(load_config(moved))
+    )
+    assert setup_id(compose_config(moved), "fp32") != setup_id(compose_config(default), "fp32")

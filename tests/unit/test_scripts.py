@@ -129,6 +129,9 @@ def test_push_episodes_names_how_each_episode_ended():
     assert table.loc[3, "stalled_step"] == pytest.approx(27, abs=1)  # 90% of its progress by about step 27 of 30
     assert pd.isna(table.loc[4, "stalled_step"])  # no progress toward the goal
     assert table.loc[3, "hand_above_top_end"] == 0.0 and table.loc[3, "hand_height_end"] == pytest.approx(-0.03)
+    assert table["hand_tilt_end"].isna().all()  # a table without hand_tilt
+    tilted = evaluation.assign(hand_tilt=np.where(evaluation["episode"] == 3, 40.0, 5.0))
+    assert module.episodes(tilted, reach_radius=0.07, object_high_x=0.6)["hand_tilt_end"].tolist() == [5, 5, 5, 40, 5]
     summary = module.outcomes(table)
     assert summary.index.tolist() == list(module.OUTCOMES) and summary["episodes"].sum() == 5
     sideways = _episode(5, (0.5, 0.4), 0.4, None)  # at the goal's x, but drifting 4 cm to the side of its line
@@ -220,6 +223,25 @@ def test_learning_bench_checks_its_overrides_against_each_space_before_training(
     assert done.returncode == 2 and not out.exists()
     assert len(done.stderr.strip().splitlines()) == 1
     assert done.stderr.startswith("config error: with action_space=jv: action_space.c is not a config key")
+
+
+def test_hand_tilt_is_zero_at_the_default_pose_and_follows_the_wrist():
+    """push_episodes.hand_tilt on the bare model: at q_def the tool points straight down; turning the
+    wrist about its own axis (joint 7) keeps it so, bending joint 6 by 0.3 rad tilts it by about that much."""
+    import numpy as np
+    import pandas as pd
+
+    from pipeline.control.action_spaces import Q_DEFAULT
+
+    spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    poses = np.tile(np.asarray(Q_DEFAULT, float), (3, 1))
+    poses[1, 6] += 0.5
+    poses[2, 5] += 0.3
+    tilt = module.hand_tilt(pd.DataFrame(poses, columns=[f"q_{j}" for j in range(7)]))
+    assert tilt[0] == pytest.approx(0.0, abs=1e-6) and tilt[1] == pytest.approx(0.0, abs=1e-6)
+    assert tilt[2] == pytest.approx(np.degrees(0.3), abs=0.5)
 
 
 def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_area():
