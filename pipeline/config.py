@@ -27,6 +27,7 @@ TASK_NAMES = ("reach", "push")
 REAL_BACKENDS = ("twin", "log", "franka")
 FRANKA_REALTIME = ("enforce", "ignore")
 PRECISIONS = ("auto", "fp32", "bf16")
+PROGRESS = ("auto", "bar", "log", "none")
 
 
 def _scaled(value, factor) -> int:
@@ -41,7 +42,6 @@ def _scaled(value, factor) -> int:
 
 
 OmegaConf.register_new_resolver("scaled", _scaled, replace=True)
-PROGRESS = ("auto", "bar", "log", "none")
 
 
 #: Config keys that change only how fast a run goes or what it prints, not what it learns: setups that
