@@ -8,5 +8,6 @@ velocity_fraction: 0.5      # Cartesian (and IK output) velocity limit as a frac
 position_min: [0.2, -0.6, 0.0]   # position target box, m (robot base frame)
 position_max: [0.8, 0.6, 0.8]
 pose_gain: 5.0              # K_p, 1/s
-max_tilt: 30.0              # degrees: the largest tilt of the tool's axis from straight down a target may ask (null: any,
-                            # the paper's); push's failures ended tilted 63-89 degrees (docs/action_spaces.md#tilt-bound)
+max_tilt: 30                # degrees: the largest tilt of the tool's axis from straight down a target may ask (null: any,
+                            # the paper's): push's failures ended tilted 63-89 degrees; at 30 MI-dCP seed 0 52% -> 81%,
+                            # cp 92% -> 91% in eval_sim (docs/action_spaces.md, "Tilt bound")

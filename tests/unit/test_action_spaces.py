@@ -45,9 +45,15 @@ PROPERTY = settings(max_examples=25, deadline=None, suppress_health_check=[Healt
 V_CART = np.array([1.7] * 3 + [2.5] * 3)
 A_CART = np.array([13.0] * 3 + [25.0] * 3)
 CP_BOX = (np.array([0.2, -0.6, 0.0]), np.array([0.8, 0.6, 0.8]))  # conf/action_space/*.yaml position_min/max
+CP_MAX_TILT = np.radians(30.0)  # conf/action_space/cp.yaml max_tilt
 
 
 # Helpers --------------------------------------------------------------------------------------------
+def _tilt_of(rotation: np.ndarray) -> np.ndarray:
+    """The angle between each rotation's z axis and straight down, by the dot product."""
+    return np.arccos(np.clip(-rotation[..., 2, 2], -1.0, 1.0))
+
+
 @functools.cache
 def _config(name: str, *overrides: str):
     return load_config([f"action_space={name}", *overrides])
@@ -65,12 +71,15 @@ def feedback(q, dq=None, tau=None) -> Feedback:
 
 
 def random_feedback(rng, n, spread=0.3, speed=0.1) -> Feedback:
-    """Configurations around q_def with the end effector inside the cp target box, slow motion."""
+    """Configurations around q_def with the end effector inside the cp target box and the tool within
+    the cp spaces' tilt bound (a feasible cp target), slow motion."""
     q = np.empty((n, N_JOINTS))
     for i in range(n):
         while True:
             q[i] = np.clip(Q_DEFAULT + rng.uniform(-spread, spread, N_JOINTS), JOINT.q_min, JOINT.q_max)
-            if np.all((KIN(q[i]).position[0] > CP_BOX[0] + 0.01) & (KIN(q[i]).position[0] < CP_BOX[1] - 0.01)):
+            tool = KIN(q[i])
+            inside = np.all((tool.position[0] > CP_BOX[0] + 0.01) & (tool.position[0] < CP_BOX[1] - 0.01))
+            if inside and _tilt_of(tool.rotation[0]) < CP_MAX_TILT - 0.01:
                 break
     return feedback(q, rng.uniform(-speed, speed, (n, N_JOINTS)), rng.uniform(-5, 5, (n, N_JOINTS)))
 
@@ -692,11 +701,6 @@ _quaternion = arrays(np.float64, 4, elements=st.floats(-1, 1, allow_nan=False)).
 _rotvec = arrays(np.float64, 3, elements=st.floats(-1.8, 1.8, allow_nan=False))
 
 
-def _tilt_of(rotation: np.ndarray) -> np.ndarray:
-    """The angle between each rotation's z axis and straight down, by the dot product."""
-    return np.arccos(np.clip(-rotation[..., 2, 2], -1.0, 1.0))
-
-
 @PROPERTY
 @given(_rotvec, st.floats(0.1, 3.0))
 def test_bound_tilt_moves_a_rotation_onto_the_cone_and_keeps_its_heading(rotvec, max_tilt):
@@ -826,8 +830,13 @@ def test_log_map_near_pi():
 
 # The refactoring into the registry kept every space's numbers ------------------------------------------
 GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
-#: The file holds each space at its values of then: the delta-JV spaces' c was 0.5 (it is 1.0 since).
-GOLDEN_OVERRIDES = {"oi_delta_jv": ("action_space.c=0.5",), "mi_delta_jv": ("action_space.c=0.5",)}
+#: The file holds each space at its values of then: the delta-JV spaces' c was 0.5 (it is 1.0 since), and the
+#: CP spaces had no tilt bound (30 degrees since).
+GOLDEN_OVERRIDES = {
+    "oi_delta_jv": ("action_space.c=0.5",),
+    "mi_delta_jv": ("action_space.c=0.5",),
+    **{name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp")},  # no tilt bound then
+}
 
 
 def golden_targets(names) -> dict[str, np.ndarray]:
