@@ -47,12 +47,12 @@ CLOSE_UP = (0.35, -5.0)  # --frames: the camera's distance (m) from the box and 
 def hand_tilt(evaluation: pd.DataFrame) -> np.ndarray:
     """Per row of an eval_sim table (columns q_0..q_6): the angle in degrees between the tool's approach
     axis (the tcp site's z, straight down at q_def) and straight down, by forward kinematics."""
+    from pipeline.control.rotations import tilt
     from pipeline.robot.kinematics import PandaKinematics
     from pipeline.robot.model import load_scene
 
     q = evaluation[[f"q_{j}" for j in range(7)]].to_numpy()
-    down = -PandaKinematics(load_scene("push", 1.0 / 120))(q).rotation[:, 2, 2]  # cosine of z_tool and -z
-    return np.degrees(np.arccos(np.clip(down, -1.0, 1.0)))
+    return np.degrees(tilt(PandaKinematics(load_scene("push", 1.0 / 120))(q).rotation))
 
 
 def episodes(

@@ -175,13 +175,17 @@ def rotation_xyz(euler: np.ndarray) -> np.ndarray:
     return axis_rotation(euler[..., 0], 1, 2) @ axis_rotation(euler[..., 1], 2, 0) @ axis_rotation(euler[..., 2], 0, 1)
 
 
+def tilt(rotation: np.ndarray) -> np.ndarray:
+    """The angle (rad) between each rotation's z axis and straight down (world -z): (..., 3, 3) -> (...)."""
+    return np.arccos(np.clip(-rotation[..., 2, 2], -1.0, 1.0))
+
+
 def bound_tilt(rotation: np.ndarray, max_tilt: float) -> np.ndarray:
     """Rotations whose z axis is tilted more than max_tilt (rad) from straight down (world -z), turned
     back onto that cone's edge about the horizontal axis z x (-z_world): the least turn that does it, so
     the heading about the vertical is kept. (..., 3, 3) -> (..., 3, 3); within the cone, unchanged."""
     z = rotation[..., :, 2]
-    tilt = np.arccos(np.clip(-z[..., 2], -1.0, 1.0))
-    excess = np.maximum(tilt - max_tilt, 0.0)
+    excess = np.maximum(tilt(rotation) - max_tilt, 0.0)
     axis = cross(z, np.array([0.0, 0.0, -1.0]))
     length = _norm(axis)
     axis = np.where(length > _EPS, axis / np.maximum(length, _EPS), np.array([1.0, 0.0, 0.0]))  # z straight up: any
