@@ -112,6 +112,15 @@ def angle_or_none(value) -> str | None:
     return None if value is None or 0 < value <= 180 else "must be in (0, 180] degrees, or null for no bound"
 
 
+def max_tilt_param(bounded: str) -> Any:
+    """The Cartesian spaces' tilt bound (docs/action_spaces.md, "Tilt bound"): CP bounds its targets, CV its rates."""
+    return param(
+        f"largest tilt of the tool's axis from straight down that {bounded}, degrees (null: any)",
+        angle_or_none,
+        default=None,
+    )
+
+
 @dataclass
 class ActionSpaceConfig:
     """The keys every action space has (conf/action_space/_base.yaml); a base space's `Params`
@@ -413,11 +422,7 @@ class CartesianPosition(BaseSpace):
         position_min: list[float] = param("lower corner of the position target box, m (robot base frame)", point)
         position_max: list[float] = param("upper corner of the position target box, m", point)
         pose_gain: float = param("K_p of the twist K_p (x_d - x), 1/s", positive)
-        max_tilt: Optional[float] = param(
-            "largest tilt of the tool's axis from straight down that a target may ask, degrees (null: any)",
-            angle_or_none,
-            default=None,
-        )
+        max_tilt: Optional[float] = max_tilt_param("a target may ask")
 
         def check(self) -> None:
             super().check()
@@ -520,15 +525,17 @@ class CartesianVelocity(BaseSpace):
     @dataclass
     class Params(ActionSpaceConfig):
         velocity_fraction: float = param("Cartesian and IK joint velocity limit as a fraction of Franka's", fraction)
+        max_tilt: Optional[float] = max_tilt_param("a rate may turn it to")
 
     @classmethod
     def from_config(cls, params, controller):
-        return cls(params.velocity_fraction, controller.nullspace_gain, controller.ik_damping)
+        return cls(params.velocity_fraction, controller.nullspace_gain, controller.ik_damping, params.max_tilt)
 
-    def __init__(self, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05):
+    def __init__(self, velocity_fraction=1.0, nullspace_gain=1.0, ik_damping=0.05, max_tilt: float | None = None):
         self.twist_limit = velocity_fraction * np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 3)
         self.dq_limit = velocity_fraction * JOINT.dq_max
         self.nullspace_gain, self.ik_damping = nullspace_gain, ik_damping
+        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
 
     def limits(self):
         return -self.twist_limit, self.twist_limit
@@ -543,6 +550,8 @@ class CartesianVelocity(BaseSpace):
 
     def command(self, v_d, fb):
         omega = rotations.matvec(rotations.euler_rate_matrix(rotations.euler_xyz(fb.ee.rotation)), v_d[:, 3:])
+        if self.max_tilt is not None:
+            omega = rotations.bound_tilt_rate(fb.ee.rotation, omega, self.max_tilt)
         return self.joint_velocity(np.concatenate([v_d[:, :3], omega], axis=-1), fb)
 
     def joint_velocity(self, twist, fb) -> JointCommand:

@@ -190,3 +190,16 @@ def bound_tilt(rotation: np.ndarray, max_tilt: float) -> np.ndarray:
     length = _norm(axis)
     axis = np.where(length > _EPS, axis / np.maximum(length, _EPS), np.array([1.0, 0.0, 0.0]))  # z straight up: any
     return exp_map(axis * excess[..., None]) @ rotation
+
+
+def bound_tilt_rate(rotation: np.ndarray, omega: np.ndarray, max_tilt: float) -> np.ndarray:
+    """Angular velocities (world frame) with the part that tilts the z axis further from straight down
+    (world -z) taken out where a rotation is at or beyond max_tilt (rad): the velocity's analogue of
+    bound_tilt, for spaces that command a rate. (..., 3, 3), (..., 3) -> (..., 3); within the cone, unchanged."""
+    z = rotation[..., :, 2]
+    axis = cross(z, np.array([0.0, 0.0, -1.0]))  # turning about it (positively) brings z towards down
+    length = _norm(axis)
+    axis = axis / np.maximum(length, _EPS)  # z straight down or up: no tilting direction (the cone's axis)
+    toward = _dot(omega, axis)
+    away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & (length[..., 0] > _EPS)
+    return omega - np.where(away, toward, 0.0)[..., None] * axis

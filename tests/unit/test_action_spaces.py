@@ -744,6 +744,48 @@ def test_cp_spaces_bound_the_tilt_their_targets_ask():
 
 
 @PROPERTY
+@given(_rotvec, arrays(np.float64, 3, elements=st.floats(-3.0, 3.0, allow_nan=False)), st.floats(0.1, 1.5))
+def test_bound_tilt_rate_stops_only_what_tilts_further(rotvec, omega, max_tilt):
+    """Within the cone a rate passes unchanged; at or beyond its edge the tilt it causes is at most 0, and
+    only the part about the horizontal tilting axis changed."""
+    rotation = rodrigues(rotvec) @ np.diag([1.0, -1.0, -1.0])
+    bounded = rotations.bound_tilt_rate(rotation[None], omega[None], max_tilt)[0]
+    h = 1e-6
+    tilt_rate = (_tilt_of(rodrigues(bounded * h) @ rotation) - _tilt_of(rotation)) / h
+    if _tilt_of(rotation) < max_tilt:
+        np.testing.assert_array_equal(bounded, omega)
+    else:
+        assert tilt_rate <= 1e-4
+        z = rotation[:, 2]
+        tilting_axis = np.cross(z, [0.0, 0.0, -1.0]) / np.linalg.norm(np.cross(z, [0.0, 0.0, -1.0]))
+        change = bounded - omega
+        np.testing.assert_allclose(change - np.dot(change, tilting_axis) * tilting_axis, 0.0, atol=1e-12)
+
+
+def test_cv_spaces_bound_the_tilt_their_rates_ask():
+    """action_space.max_tilt on a CV space: with the hand tilted beyond the bound, a rate that tilts it
+    further is commanded without that part (with none it tilts on); within the bound it is unchanged."""
+    q = Q_DEFAULT.copy()
+    q[5] += 0.8  # joint 6 tilts the tool about 46 degrees from straight down
+    tilted, upright = feedback(q), feedback(Q_DEFAULT)
+    assert _tilt_of(tilted.ee.rotation[0]) > np.radians(40.0)
+    z = tilted.ee.rotation[0][:, 2]
+    further = -np.cross(z, [0.0, 0.0, -1.0])
+    further = 0.5 * further / np.linalg.norm(further)  # rad/s, world frame: away from straight down
+    for fb, bound, tilts_on in ((tilted, "30", False), (tilted, "null", True), (upright, "30", True)):
+        sp = space("cv", f"action_space.max_tilt={bound}", "controller.ik_damping=1e-7")
+        euler = rotations.euler_xyz(fb.ee.rotation)
+        v_d = np.r_[0.0, 0.0, 0.0, rotations.euler_rates(euler, further[None])[0]][None]
+        omega = _twist_of(fb, sp.base.command(v_d, fb).value)[0, 3:]
+        rotation = fb.ee.rotation[0]
+        tilt_rate = (_tilt_of(rodrigues(omega * 1e-6) @ rotation) - _tilt_of(rotation)) / 1e-6
+        if tilts_on:
+            assert tilt_rate == pytest.approx(0.5, rel=1e-3)
+        else:
+            assert abs(tilt_rate) < 1e-3
+
+
+@PROPERTY
 @given(_angle, st.floats(-np.pi / 2 + 1e-2, np.pi / 2 - 1e-2), _angle)
 def test_euler_round_trip(roll, pitch, yaw):
     euler = np.array([roll, pitch, yaw])
