@@ -184,22 +184,25 @@ def bound_tilt(rotation: np.ndarray, max_tilt: float) -> np.ndarray:
     """Rotations whose z axis is tilted more than max_tilt (rad) from straight down (world -z), turned
     back onto that cone's edge about the horizontal axis z x (-z_world): the least turn that does it, so
     the heading about the vertical is kept. (..., 3, 3) -> (..., 3, 3); within the cone, unchanged."""
-    z = rotation[..., :, 2]
+    axis, defined = _tilting_axis(rotation)
     excess = np.maximum(tilt(rotation) - max_tilt, 0.0)
-    axis = cross(z, np.array([0.0, 0.0, -1.0]))
-    length = _norm(axis)
-    axis = np.where(length > _EPS, axis / np.maximum(length, _EPS), np.array([1.0, 0.0, 0.0]))  # z straight up: any
+    axis = np.where(defined[..., None], axis, np.array([1.0, 0.0, 0.0]))  # z straight up: any
     return exp_map(axis * excess[..., None]) @ rotation
+
+
+def _tilting_axis(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit horizontal axis z x (-z_world) about which a positive turn brings the z axis towards
+    straight down, and where it is defined (not with z straight down or up): (..., 3), (...)."""
+    axis = cross(rotation[..., :, 2], np.array([0.0, 0.0, -1.0]))
+    length = _norm(axis)
+    return axis / np.maximum(length, _EPS), length[..., 0] > _EPS
 
 
 def bound_tilt_rate(rotation: np.ndarray, omega: np.ndarray, max_tilt: float) -> np.ndarray:
     """Angular velocities (world frame) with the part that tilts the z axis further from straight down
     (world -z) taken out where a rotation is at or beyond max_tilt (rad): the velocity's analogue of
     bound_tilt, for spaces that command a rate. (..., 3, 3), (..., 3) -> (..., 3); within the cone, unchanged."""
-    z = rotation[..., :, 2]
-    axis = cross(z, np.array([0.0, 0.0, -1.0]))  # turning about it (positively) brings z towards down
-    length = _norm(axis)
-    axis = axis / np.maximum(length, _EPS)  # z straight down or up: no tilting direction (the cone's axis)
+    axis, defined = _tilting_axis(rotation)
     toward = _dot(omega, axis)
-    away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & (length[..., 0] > _EPS)
+    away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & defined
     return omega - np.where(away, toward, 0.0)[..., None] * axis
