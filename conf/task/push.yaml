@@ -33,7 +33,8 @@ rewards:
   exact_stillness: 1.0      # scale of r_exact's stillness part 1 / (1 + 100 |dq|^2): 1 is the paper's
   velocity: 0.005
   smoothness: 0.01
-  neutral: 0.01
+  neutral: 0.01             # lambda_n: at 0.1 in eval_sim seed 0 OI-dJP 62% -> 87%, OI-dJV 62% -> 92%, JP 60% -> 59%,
+                            # MI-dCP 81% -> 68%: no one value for all spaces yet (docs/learning.md, push items 38-39)
   limit: 0.1
   push: 5.0                 # scale of r_push, object to goal: at 2.0 hovering at the box paid more than pushing it (docs/learning.md)
   push_length_scale: 0.1    # sigma of r_push, m
