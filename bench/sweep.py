@@ -15,11 +15,15 @@ pair's median training time x 5 seeds (a pair not measured yet: its task's media
 for real.select_top_k seeds, the gap stage for real.gap_top_k, scaled to today's eval.episodes), two runs at a time when the rows were
 measured at one thread each (2 cores; rows at other thread counts are left out while one-thread rows exist):
 
-    {"sweep", "runs", "wall_s", "per_run_s", "jobs", "train_s_median", "unmeasured"}
+    {"sweep", "runs", "wall_s", "per_run_s", "jobs", "train_s_median", "unmeasured", "precision"}
+
+`--precision bf16` (or fp32) counts only the rows trained at that precision: the study's time on a CPU
+that multiplies bf16 natively, or on one that does not (rows of either kind of CPU mix otherwise).
 
     python bench/sweep.py --root outputs/sample   # keeps the runs (the README's table comes from them)
     python bench/sweep.py --quick                 # smoke only
     python bench/sweep.py --estimate >> docs/bench/sweep.jsonl
+    python bench/sweep.py --estimate --precision bf16 >> docs/bench/sweep.jsonl
 """
 
 from __future__ import annotations
@@ -53,9 +57,10 @@ def timed_multirun(overrides: list[str], runs: int, name: str, jobs: int) -> dic
     return {"sweep": name, "runs": runs, "wall_s": round(wall, 1), "per_run_s": round(wall / runs, 1), "jobs": jobs}
 
 
-def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
+def estimate(rows, stages: list[dict], seeds: int = 5, precision: str | None = None) -> dict:
     """The paper's sweep sized from measured runs at today's defaults (see the module docstring):
-    rows, bench/learning.py's lines as a DataFrame; stages, bench/eval.py --stages' lines."""
+    rows, bench/learning.py's lines as a DataFrame; stages, bench/eval.py --stages' lines; precision,
+    only the rows trained at it (None: all)."""
     import statistics
 
     sys.path.insert(0, str(Path(__file__).parent))
@@ -63,6 +68,8 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
 
     from pipeline.compose import compose_config, load_config
 
+    if precision is not None:
+        rows = rows[rows["precision"] == precision]
     real = load_config(["+sweep=paper"]).real  # the study sends select_top_k seeds to the robot, gap_top_k to the gap
     if (rows["threads"] == 1).any():  # the study's runs go two at a time on one thread each: a run timed
         rows = rows[rows["threads"] == 1]  # alone on more threads would otherwise make every run count alone
@@ -76,7 +83,8 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
                 per_space[space] = float(runs["seconds"].median())
                 threads |= set(runs["threads"].dropna().astype(int))
         if not per_space:
-            raise SystemExit(f"no {task} run at today's defaults: run bench/learning.py --task {task} first")
+            at = f" in {precision}" if precision else ""
+            raise SystemExit(f"no {task} run at today's defaults{at}: run bench/learning.py --task {task} first")
         medians[task] = round(statistics.median(per_space.values()))
         unmeasured += [f"{task}/{s}" for s in ACTION_SPACE_NAMES if s not in per_space]
         train = sum(per_space.get(s, medians[task]) for s in ACTION_SPACE_NAMES) * seeds
@@ -105,6 +113,7 @@ def estimate(rows, stages: list[dict], seeds: int = 5) -> dict:
         "jobs": jobs,
         "train_s_median": medians,
         "unmeasured": unmeasured,
+        "precision": precision or "any",
     }
 
 
@@ -119,14 +128,22 @@ def main() -> None:
     parser.add_argument(
         "--estimate", action="store_true", help="size the paper's sweep from measured runs; run nothing"
     )
+    parser.add_argument(
+        "--precision",
+        choices=["fp32", "bf16"],
+        default=None,
+        help="with --estimate: count only the runs trained at this precision (default: all)",
+    )
     args = parser.parse_args()
+    if args.precision and not args.estimate:
+        parser.error(f"--precision {args.precision} sizes an estimate: add --estimate")
     if args.estimate:
         import pandas as pd
 
         bench = Path(__file__).resolve().parents[1] / "docs" / "bench"
         rows = pd.DataFrame([json.loads(line) for line in (bench / "learning.jsonl").read_text().splitlines() if line])
         stages = [json.loads(line) for line in (bench / "eval_stages.jsonl").read_text().splitlines() if line]
-        print(json.dumps(estimate(rows, stages)), flush=True)
+        print(json.dumps(estimate(rows, stages, precision=args.precision)), flush=True)
         return
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(args.root or tmp)

@@ -184,6 +184,32 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
     assert "reach/jp" in out["unmeasured"] and "reach/jv" not in out["unmeasured"] and "push/jv" in out["unmeasured"]
 
 
+def test_the_study_estimate_at_one_precision_counts_only_its_runs():
+    import pandas as pd
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import setup_id
+    from sweep import estimate
+
+    def row(task, seconds, precision):
+        setup = setup_id(compose_config([f"task={task}", "action_space=jv"]), precision)
+        return {
+            "task": task,
+            "action_space": "jv",
+            "seconds": seconds,
+            "threads": 1,
+            "precision": precision,
+            "setup": setup,
+        }
+
+    rows = pd.DataFrame([row("reach", 100.0, "bf16"), row("reach", 300.0, "fp32"), row("push", 1000.0, "bf16")])
+    assert estimate(rows, [], precision="bf16")["train_s_median"] == {"reach": 100, "push": 1000}
+    assert estimate(rows, [])["train_s_median"] == {"reach": 200, "push": 1000}
+    assert estimate(rows, [], precision="bf16")["precision"] == "bf16"
+    with pytest.raises(SystemExit, match="no push run at today's defaults in fp32"):
+        estimate(rows, [], precision="fp32")
+
+
 def test_plot_learning_draws_the_committed_curves(tmp_path):
     import subprocess
 
