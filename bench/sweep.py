@@ -36,6 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from pipeline.config import PRECISIONS
 from pipeline.control.action_spaces import ACTION_SPACE_NAMES
 
 SPACES = ",".join(ACTION_SPACE_NAMES)  # Hydra's sweep syntax for all of them
@@ -130,7 +131,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--precision",
-        choices=["fp32", "bf16"],
+        choices=[p for p in PRECISIONS if p != "auto"],  # what train.precision resolves to
         default=None,
         help="with --estimate: count only the runs trained at this precision (default: all)",
     )
