@@ -4,3 +4,5 @@ defaults:
   - _self_
 name: jp
 base: jp
+max_tilt: null              # degrees: the largest tilt of the tool's axis from straight down q_d - q may turn it to (null: any,
+                            # the paper's); the CP spaces bound their targets at 30 (docs/action_spaces.md, "Tilt bound")

@@ -5,3 +5,5 @@ defaults:
 name: jv
 base: jv
 velocity_fraction: 0.5      # velocity limit as a fraction of Franka's
+max_tilt: null              # degrees: the largest tilt of the tool's axis from straight down dq_d may turn it to (null: any,
+                            # the paper's); the CP spaces bound their targets at 30 (docs/action_spaces.md, "Tilt bound")

@@ -113,7 +113,8 @@ def angle_or_none(value) -> str | None:
 
 
 def max_tilt_param(bounded: str) -> Any:
-    """The Cartesian spaces' tilt bound (docs/action_spaces.md, "Tilt bound"): CP bounds its targets, CV its rates."""
+    """The tilt bound (docs/action_spaces.md, "Tilt bound"): CP bounds its targets, CV its rates, the
+    joint position and velocity spaces their joint motions."""
     return param(
         f"largest tilt of the tool's axis from straight down that {bounded}, degrees (null: any)",
         angle_or_none,
@@ -197,6 +198,11 @@ class BaseSpace:
 
     def rate_bound(self) -> np.ndarray:
         raise NotImplementedError
+
+    def bound(self, v_d: np.ndarray, fb: Feedback) -> np.ndarray:
+        """The target after the bounds that need the measured state (the joint spaces' tilt bound),
+        applied to every integrator's target before it is kept and commanded; unchanged by default."""
+        return v_d
 
     def centre(self) -> np.ndarray:
         """s(0): the target a fresh policy (a ~ 0) asks for; the middle of the limits by default."""
@@ -326,12 +332,28 @@ class Registry:
 SPACES = Registry()
 
 
+def _bound_joint_tilt(max_tilt: float, motion: np.ndarray, fb: Feedback) -> np.ndarray:
+    """A joint motion (velocity, or offset q_d - q) without the part that tilts the hand further where
+    it is at or beyond max_tilt (rad): rotations.bound_tilt_joint_motion."""
+    return rotations.bound_tilt_joint_motion(fb.ee.rotation, fb.ee.jacobian[:, 3:], motion, max_tilt)
+
+
 @SPACES.register
 class JointPosition(BaseSpace):
     """JP: q_d = s(a) over the joint range; dq_d is q_d's difference at the controller rate."""
 
     name, label, domain, order, absolute = "jp", "JP", "joint", "position", True
     variable, mode, dim = "joint positions q, rad", "position", N_JOINTS
+
+    @dataclass
+    class Params(ActionSpaceConfig):
+        max_tilt: Optional[float] = max_tilt_param("q_d - q may turn it to")
+
+    def __init__(self, max_tilt: float | None = None):
+        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+
+    def bound(self, v_d, fb):
+        return v_d if self.max_tilt is None else self.clip(fb.q + _bound_joint_tilt(self.max_tilt, v_d - fb.q, fb))
 
     def limits(self):
         return JOINT.q_min, JOINT.q_max
@@ -357,9 +379,14 @@ class JointVelocity(BaseSpace):
     @dataclass
     class Params(ActionSpaceConfig):
         velocity_fraction: float = param("velocity limit as a fraction of Franka's dq_max", fraction)
+        max_tilt: Optional[float] = max_tilt_param("dq_d may turn it to")
 
-    def __init__(self, velocity_fraction: float = 1.0):
+    def __init__(self, velocity_fraction: float = 1.0, max_tilt: float | None = None):
         self.dq_limit = velocity_fraction * JOINT.dq_max
+        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+
+    def bound(self, v_d, fb):
+        return v_d if self.max_tilt is None else self.clip(_bound_joint_tilt(self.max_tilt, v_d, fb))
 
     def limits(self):
         return -self.dq_limit, self.dq_limit
@@ -659,7 +686,7 @@ class ActionSpace:
     def __call__(self, a: np.ndarray, fb: Feedback) -> tuple[JointCommand, np.ndarray]:
         """Returns the command for the next policy step and the target v_d it realises."""
         v = self.base.feedback(fb) if self.integrator.needs_feedback else None
-        v_d = self.integrator.target(a, v)
+        v_d = self.base.bound(self.integrator.target(a, v), fb)
         # A copy: v_d goes to the caller (trajectory records), and a later masked reset writes into previous.
         self.integrator.previous = v_d.copy()
         return self.base.command(v_d, fb), v_d

@@ -206,3 +206,19 @@ def bound_tilt_rate(rotation: np.ndarray, omega: np.ndarray, max_tilt: float) ->
     toward = _dot(omega, axis)
     away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & defined
     return omega - np.where(away, toward, 0.0)[..., None] * axis
+
+
+def bound_tilt_joint_motion(
+    rotation: np.ndarray, angular_jacobian: np.ndarray, motion: np.ndarray, max_tilt: float
+) -> np.ndarray:
+    """Joint motions (velocities, or offsets q_d - q) with the part that tilts the z axis further from
+    straight down (world -z) taken out where a rotation is at or beyond max_tilt (rad): bound_tilt_rate
+    for spaces that command joints. A motion m turns the tool at J_w m, whose part about the tilting
+    axis u is m . g with g = J_w^T u; where that tilts further (m . g < 0) the least change of m that
+    stops it, along g, is taken out. (..., 3, 3), (..., 3, 7), (..., 7) -> (..., 7); within the cone,
+    unchanged."""
+    axis, defined = _tilting_axis(rotation)
+    g = matvec(transposed(angular_jacobian), axis)
+    toward, g_squared = _dot(motion, g), _dot(g, g)
+    away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & defined & (g_squared > _EPS)
+    return motion - np.where(away, toward / np.maximum(g_squared, _EPS), 0.0)[..., None] * g

@@ -786,6 +786,60 @@ def test_cv_spaces_bound_the_tilt_their_rates_ask():
 
 
 @PROPERTY
+@given(arrays(np.float64, 7, elements=st.floats(-0.9, 0.9)), arrays(np.float64, 7, elements=st.floats(-1, 1)))
+def test_bound_tilt_joint_motion_stops_only_what_tilts_further(offset, motion):
+    """Within the cone a joint motion passes unchanged; at or beyond its edge the tilt its angular velocity
+    J_w m causes is at most 0, and the motion changed only along g = J_w^T u (u the tilting axis)."""
+    fb = feedback(np.clip(Q_DEFAULT + offset, JOINT.q_min, JOINT.q_max))
+    rotation, angular = fb.ee.rotation[0], fb.ee.jacobian[0, 3:]
+    max_tilt = np.radians(20.0)
+    bounded = rotations.bound_tilt_joint_motion(rotation[None], angular[None], motion[None], max_tilt)[0]
+    if _tilt_of(rotation) < max_tilt:
+        np.testing.assert_array_equal(bounded, motion)
+        return
+    h = 1e-6
+    tilt_rate = (_tilt_of(rodrigues(angular @ bounded * h) @ rotation) - _tilt_of(rotation)) / h
+    assert tilt_rate <= 1e-4
+    z = rotation[:, 2]
+    tilting_axis = np.cross(z, [0.0, 0.0, -1.0]) / np.linalg.norm(np.cross(z, [0.0, 0.0, -1.0]))
+    g = angular.T @ tilting_axis
+    change = bounded - motion
+    np.testing.assert_allclose(change - np.dot(change, g) / np.dot(g, g) * g, 0.0, atol=1e-12)
+
+
+JOINT_TILT_SPACES = [n for n in ACTION_SPACE_NAMES if SPACES.split(n)[0] in ("jp", "jv")]
+
+
+@pytest.mark.parametrize("name", JOINT_TILT_SPACES)
+def test_joint_spaces_bound_the_tilt_their_motions_ask(name):
+    """action_space.max_tilt on a joint position or velocity space: with the hand tilted beyond the bound,
+    an action whose joint motion tilts it further is commanded without that part (with none it tilts on);
+    within the bound it is unchanged. For a multi-step space the kept target is the bounded one."""
+    q = Q_DEFAULT.copy()
+    q[5] += 0.8  # joint 6 tilts the tool about 46 degrees from straight down
+    tilted, upright = feedback(q), feedback(Q_DEFAULT)
+    z = tilted.ee.rotation[0][:, 2]
+    g = tilted.ee.jacobian[0, 3:].T @ np.cross(z, [0.0, 0.0, -1.0])  # m . g < 0: m tilts the hand further
+    for fb, bound, tilts_on in ((tilted, "30", False), (tilted, "null", True), (upright, "30", True)):
+        sp = space(name, f"action_space.max_tilt={bound}")
+        sp.reset(fb)
+        if sp.base.absolute and name == "jp":
+            a = sp.base.unscale(fb.q - 0.05 * np.sign(g))
+        else:
+            a = -0.5 * np.sign(g)[None]
+        command, v_d = sp(a, fb)
+        motion = command.value - fb.q if command.mode == "position" else command.value
+        np.testing.assert_array_equal(sp.integrator.previous, v_d)
+        rotation = fb.ee.rotation[0]
+        omega = fb.ee.jacobian[0, 3:] @ motion[0]
+        tilt_rate = (_tilt_of(rodrigues(omega * 1e-6) @ rotation) - _tilt_of(rotation)) / 1e-6
+        if tilts_on:
+            assert tilt_rate > 1e-3
+        else:
+            assert abs(tilt_rate) < 1e-4
+
+
+@PROPERTY
 @given(_angle, st.floats(-np.pi / 2 + 1e-2, np.pi / 2 - 1e-2), _angle)
 def test_euler_round_trip(roll, pitch, yaw):
     euler = np.array([roll, pitch, yaw])
