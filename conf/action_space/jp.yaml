@@ -4,5 +4,6 @@ defaults:
   - _self_
 name: jp
 base: jp
-max_tilt: null              # degrees: the largest tilt of the tool's axis from straight down q_d - q may turn it to (null: any,
-                            # the paper's); the CP spaces bound their targets at 30 (docs/action_spaces.md, "Tilt bound")
+max_tilt: 30                # degrees: the largest tilt of the tool's axis from straight down q_d - q may turn it to (null: any,
+                            # the paper's): push's JP episodes ended tilted 63-69 degrees; at 30 JP seed 0 rose from 60% to 96%
+                            # in eval_sim, its reach 100/100/96% -> 100/100/89% over seeds 0-2 (docs/action_spaces.md, "Tilt bound")

@@ -133,6 +133,7 @@ D327619_SPACE_VALUES = {
     "oi_delta_jv": ["action_space.c=0.5"],
     "mi_delta_jv": ["action_space.c=0.5"],
     **{name: ["action_space.max_tilt=null"] for name in ("cp", "oi_delta_cp", "mi_delta_cp")},  # push item 34
+    "jp": ["action_space.max_tilt=null"],  # push item 44
 }
 
 

@@ -927,11 +927,13 @@ def test_log_map_near_pi():
 # The refactoring into the registry kept every space's numbers ------------------------------------------
 GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
 #: The file holds each space at its values of then: the delta-JV spaces' c was 0.5 (it is 1.0 since), and the
-#: CP spaces had no tilt bound (30 degrees since).
+#: CP spaces and JP had no tilt bound (30 degrees since).
 GOLDEN_OVERRIDES = {
     "oi_delta_jv": ("action_space.c=0.5",),
     "mi_delta_jv": ("action_space.c=0.5",),
-    **{name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp")},  # no tilt bound then
+    **{
+        name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp", "jp")
+    },  # no tilt bound then
 }
 
 

@@ -62,7 +62,8 @@ def _assert_holds(composed: dict, values: dict, where: str) -> None:
 @pytest.mark.parametrize("path", SPACE_FILES, ids=lambda p: p.stem)
 def test_an_action_space_file_states_only_its_own_values(path):
     """A base space's file: its name, base and parameters; a delta space's: it extends its base
-    space's file and states its name, integrator and c. Composed, a space has exactly its schema's keys."""
+    space's file and states its name, integrator and c, and only those of its base's parameters it
+    changes. Composed, a space has exactly its schema's keys."""
     values = yaml.safe_load(path.read_text())
     base, integrator = SPACES.split(path.stem)
     own = {f.name for f in dataclasses.fields(SPACES.schema(base))} - COMMON
@@ -71,7 +72,11 @@ def test_an_action_space_file_states_only_its_own_values(path):
         assert set(values) - {"defaults"} == {"name", "base"} | own
     else:
         assert values["defaults"] == [base, "_self_"]
-        assert set(values) - {"defaults"} == {"name", "integrator", "c"}
+        changed = set(values) - {"defaults", "name", "integrator", "c"}
+        assert {"name", "integrator", "c"} <= set(values) and changed <= own, changed - own
+        base_values = yaml.safe_load((path.parent / f"{base}.yaml").read_text())
+        for key in changed:
+            assert values[key] != base_values[key], f"{path.name}: {key} is {values[key]!r} as in {base}.yaml"
     composed = OmegaConf.to_container(compose_config([f"action_space={path.stem}"]).action_space)
     assert set(composed) == COMMON | own or (integrator == "none" and set(composed) == (COMMON - {"c"}) | own)
     assert composed["name"] == path.stem and composed["base"] == base
