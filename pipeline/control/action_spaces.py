@@ -345,6 +345,8 @@ class JointPosition(BaseSpace):
     name, label, domain, order, absolute = "jp", "JP", "joint", "position", True
     variable, mode, dim = "joint positions q, rad", "position", N_JOINTS
 
+    max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
+
     @dataclass
     class Params(ActionSpaceConfig):
         max_tilt: Optional[float] = max_tilt_param("q_d - q may turn it to")
@@ -375,6 +377,8 @@ class JointVelocity(BaseSpace):
 
     name, label, domain, order, absolute = "jv", "JV", "joint", "velocity", False
     variable, mode, dim = "joint velocities dq, rad/s", "velocity", N_JOINTS
+
+    max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
 
     @dataclass
     class Params(ActionSpaceConfig):
