@@ -112,6 +112,11 @@ def angle_or_none(value) -> str | None:
     return None if value is None or 0 < value <= 180 else "must be in (0, 180] degrees, or null for no bound"
 
 
+def max_tilt_radians(max_tilt: float | None) -> float | None:
+    """A space's max_tilt (degrees, None: no bound) as the radians its bound works in."""
+    return None if max_tilt is None else np.radians(max_tilt)
+
+
 def max_tilt_param(bounded: str) -> Any:
     """The tilt bound (docs/action_spaces.md, "Tilt bound"): CP bounds its targets, CV its rates, the
     joint position and velocity spaces their joint motions."""
@@ -352,7 +357,7 @@ class JointPosition(BaseSpace):
         max_tilt: Optional[float] = max_tilt_param("q_d - q may turn it to")
 
     def __init__(self, max_tilt: float | None = None):
-        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+        self.max_tilt = max_tilt_radians(max_tilt)
 
     def bound(self, v_d, fb):
         return v_d if self.max_tilt is None else self.clip(fb.q + _bound_joint_tilt(self.max_tilt, v_d - fb.q, fb))
@@ -387,7 +392,7 @@ class JointVelocity(BaseSpace):
 
     def __init__(self, velocity_fraction: float = 1.0, max_tilt: float | None = None):
         self.dq_limit = velocity_fraction * JOINT.dq_max
-        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+        self.max_tilt = max_tilt_radians(max_tilt)
 
     def bound(self, v_d, fb):
         return v_d if self.max_tilt is None else self.clip(_bound_joint_tilt(self.max_tilt, v_d, fb))
@@ -488,7 +493,7 @@ class CartesianPosition(BaseSpace):
         max_tilt: float | None = None,
     ):
         self._ik = CartesianVelocity(velocity_fraction, nullspace_gain, ik_damping)
-        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+        self.max_tilt = max_tilt_radians(max_tilt)
         self.twist_limit = self._ik.twist_limit
         self.position_min, self.position_max = np.asarray(position_min, float), np.asarray(position_max, float)
         self.pose_gain = pose_gain
@@ -566,7 +571,7 @@ class CartesianVelocity(BaseSpace):
         self.twist_limit = velocity_fraction * np.array([CARTESIAN.v_trans] * 3 + [CARTESIAN.v_rot] * 3)
         self.dq_limit = velocity_fraction * JOINT.dq_max
         self.nullspace_gain, self.ik_damping = nullspace_gain, ik_damping
-        self.max_tilt = None if max_tilt is None else np.radians(max_tilt)
+        self.max_tilt = max_tilt_radians(max_tilt)
 
     def limits(self):
         return -self.twist_limit, self.twist_limit

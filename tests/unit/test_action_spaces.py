@@ -54,6 +54,12 @@ def _tilt_of(rotation: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(-rotation[..., 2, 2], -1.0, 1.0))
 
 
+def _tilting_axis_of(rotation: np.ndarray) -> np.ndarray:
+    """The unit horizontal axis z x (-z_world) of one rotation, about which a positive turn uprights it."""
+    axis = np.cross(rotation[:, 2], [0.0, 0.0, -1.0])
+    return axis / np.linalg.norm(axis)
+
+
 @functools.cache
 def _config(name: str, *overrides: str):
     return load_config([f"action_space={name}", *overrides])
@@ -756,8 +762,7 @@ def test_bound_tilt_rate_stops_only_what_tilts_further(rotvec, omega, max_tilt):
         np.testing.assert_array_equal(bounded, omega)
     else:
         assert tilt_rate <= 1e-4
-        z = rotation[:, 2]
-        tilting_axis = np.cross(z, [0.0, 0.0, -1.0]) / np.linalg.norm(np.cross(z, [0.0, 0.0, -1.0]))
+        tilting_axis = _tilting_axis_of(rotation)
         change = bounded - omega
         np.testing.assert_allclose(change - np.dot(change, tilting_axis) * tilting_axis, 0.0, atol=1e-12)
 
@@ -800,9 +805,7 @@ def test_bound_tilt_joint_motion_stops_only_what_tilts_further(offset, motion):
     h = 1e-6
     tilt_rate = (_tilt_of(rodrigues(angular @ bounded * h) @ rotation) - _tilt_of(rotation)) / h
     assert tilt_rate <= 1e-4
-    z = rotation[:, 2]
-    tilting_axis = np.cross(z, [0.0, 0.0, -1.0]) / np.linalg.norm(np.cross(z, [0.0, 0.0, -1.0]))
-    g = angular.T @ tilting_axis
+    g = angular.T @ _tilting_axis_of(rotation)
     change = bounded - motion
     np.testing.assert_allclose(change - np.dot(change, g) / np.dot(g, g) * g, 0.0, atol=1e-12)
 
@@ -818,12 +821,11 @@ def test_joint_spaces_bound_the_tilt_their_motions_ask(name):
     q = Q_DEFAULT.copy()
     q[5] += 0.8  # joint 6 tilts the tool about 46 degrees from straight down
     tilted, upright = feedback(q), feedback(Q_DEFAULT)
-    z = tilted.ee.rotation[0][:, 2]
-    g = tilted.ee.jacobian[0, 3:].T @ np.cross(z, [0.0, 0.0, -1.0])  # m . g < 0: m tilts the hand further
+    g = tilted.ee.jacobian[0, 3:].T @ _tilting_axis_of(tilted.ee.rotation[0])  # m . g < 0: m tilts the hand further
     for fb, bound, tilts_on in ((tilted, "30", False), (tilted, "null", True), (upright, "30", True)):
         sp = space(name, f"action_space.max_tilt={bound}")
         sp.reset(fb)
-        if sp.base.absolute and name == "jp":
+        if name == "jp":  # an absolute target: the action that asks for q_d = q - 0.05 sign(g)
             a = sp.base.unscale(fb.q - 0.05 * np.sign(g))
         else:
             a = -0.5 * np.sign(g)[None]
@@ -931,9 +933,8 @@ GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
 GOLDEN_OVERRIDES = {
     "oi_delta_jv": ("action_space.c=0.5",),
     "mi_delta_jv": ("action_space.c=0.5",),
-    **{
-        name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp", "jp")
-    },  # no tilt bound then
+    # no tilt bound then
+    **{name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp", "jp")},
 }
 
 
