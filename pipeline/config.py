@@ -68,11 +68,15 @@ ADDED_LATER = {
     ("task", "ppo", "desired_kl"): 0.0,
     ("task", "rewards", "exact_stillness"): 1.0,
     ("task", "chain_episodes_after"): 0,
+    ("action_space", "tilt_correction"): "least_change",
 }
 
-#: Config keys that do nothing unless another (boolean) key is true: while it is false they are left out
-#: of the hashes too, so a setup that switches a feature off hashes as one that never had it.
-ONLY_WITH = {("task", "chain_episodes_after"): ("task", "chain_episodes")}
+#: Config keys that do nothing unless another key is set (true, or not null): while it is not they are left
+#: out of the hashes too, so a setup that switches a feature off hashes as one that never had it.
+ONLY_WITH = {
+    ("task", "chain_episodes_after"): ("task", "chain_episodes"),
+    ("action_space", "tilt_correction"): ("action_space", "max_tilt"),
+}
 
 
 def _section(setup: dict, parents) -> dict:

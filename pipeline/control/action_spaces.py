@@ -112,6 +112,13 @@ def angle_or_none(value) -> str | None:
     return None if value is None or 0 < value <= 180 else "must be in (0, 180] degrees, or null for no bound"
 
 
+TILT_CORRECTIONS = ("least_change", "keep_hand_velocity")
+
+
+def tilt_correction(value) -> str | None:
+    return None if value in TILT_CORRECTIONS else f"must be one of {list(TILT_CORRECTIONS)}"
+
+
 def max_tilt_radians(max_tilt: float | None) -> float | None:
     """A space's max_tilt (degrees, None: no bound) as the radians its bound works in."""
     return None if max_tilt is None else np.radians(max_tilt)
@@ -337,10 +344,20 @@ class Registry:
 SPACES = Registry()
 
 
-def _bound_joint_tilt(max_tilt: float, motion: np.ndarray, fb: Feedback) -> np.ndarray:
+def _tilt_correction_param() -> Any:
+    return param(
+        "what the tilt bound changes: least_change (of the joint motion) or keep_hand_velocity",
+        tilt_correction,
+        default="least_change",
+    )
+
+
+def _bound_joint_tilt(space, motion: np.ndarray, fb: Feedback) -> np.ndarray:
     """A joint motion (velocity, or offset q_d - q) without the part that tilts the hand further where
-    it is at or beyond max_tilt (rad): rotations.bound_tilt_joint_motion."""
-    return rotations.bound_tilt_joint_motion(fb.ee.rotation, fb.ee.jacobian[:, 3:], motion, max_tilt)
+    it is at or beyond the space's max_tilt (rad): rotations.bound_tilt_joint_motion, along the
+    direction the space's tilt_correction names."""
+    keep = fb.ee.jacobian[:, :3] if space.tilt_correction == "keep_hand_velocity" else None
+    return rotations.bound_tilt_joint_motion(fb.ee.rotation, fb.ee.jacobian[:, 3:], motion, space.max_tilt, keep)
 
 
 @SPACES.register
@@ -351,16 +368,18 @@ class JointPosition(BaseSpace):
     variable, mode, dim = "joint positions q, rad", "position", N_JOINTS
 
     max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
+    tilt_correction: str = "least_change"
 
     @dataclass
     class Params(ActionSpaceConfig):
         max_tilt: Optional[float] = max_tilt_param("q_d - q may turn it to")
+        tilt_correction: str = _tilt_correction_param()
 
-    def __init__(self, max_tilt: float | None = None):
-        self.max_tilt = max_tilt_radians(max_tilt)
+    def __init__(self, max_tilt: float | None = None, tilt_correction: str = "least_change"):
+        self.max_tilt, self.tilt_correction = max_tilt_radians(max_tilt), tilt_correction
 
     def bound(self, v_d, fb):
-        return v_d if self.max_tilt is None else self.clip(fb.q + _bound_joint_tilt(self.max_tilt, v_d - fb.q, fb))
+        return v_d if self.max_tilt is None else self.clip(fb.q + _bound_joint_tilt(self, v_d - fb.q, fb))
 
     def limits(self):
         return JOINT.q_min, JOINT.q_max
@@ -384,18 +403,22 @@ class JointVelocity(BaseSpace):
     variable, mode, dim = "joint velocities dq, rad/s", "velocity", N_JOINTS
 
     max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
+    tilt_correction: str = "least_change"
 
     @dataclass
     class Params(ActionSpaceConfig):
         velocity_fraction: float = param("velocity limit as a fraction of Franka's dq_max", fraction)
         max_tilt: Optional[float] = max_tilt_param("dq_d may turn it to")
+        tilt_correction: str = _tilt_correction_param()
 
-    def __init__(self, velocity_fraction: float = 1.0, max_tilt: float | None = None):
+    def __init__(
+        self, velocity_fraction: float = 1.0, max_tilt: float | None = None, tilt_correction: str = "least_change"
+    ):
         self.dq_limit = velocity_fraction * JOINT.dq_max
-        self.max_tilt = max_tilt_radians(max_tilt)
+        self.max_tilt, self.tilt_correction = max_tilt_radians(max_tilt), tilt_correction
 
     def bound(self, v_d, fb):
-        return v_d if self.max_tilt is None else self.clip(_bound_joint_tilt(self.max_tilt, v_d, fb))
+        return v_d if self.max_tilt is None else self.clip(_bound_joint_tilt(self, v_d, fb))
 
     def limits(self):
         return -self.dq_limit, self.dq_limit

@@ -126,8 +126,8 @@ def test_unknown_names_inside_a_group_fail_at_validation():
         ConfigError, match=r"action_space.integrator='rk4' is unknown; valid: none, one_step, multi_step"
     ):
         load_config(["action_space.integrator=rk4"])
-    with pytest.raises(ConfigError, match=r"action_space.name='jv' does not match base='cv'"):
-        load_config(["action_space.base=cv"])
+    with pytest.raises(ConfigError, match=r"action_space.name='cv' does not match base='jv'"):
+        load_config(["action_space=cv", "action_space.base=jv"])
     with pytest.raises(
         ConfigError, match=r"action_space.velocity_fraction is not a config key; keys of action_space \(jp\)"
     ):
