@@ -810,6 +810,31 @@ def test_bound_tilt_joint_motion_stops_only_what_tilts_further(offset, motion):
     np.testing.assert_allclose(change - np.dot(change, g) / np.dot(g, g) * g, 0.0, atol=1e-12)
 
 
+@PROPERTY
+@given(arrays(np.float64, 7, elements=st.floats(-0.9, 0.9)), arrays(np.float64, 7, elements=st.floats(-1, 1)))
+def test_bound_tilt_joint_motion_can_keep_the_hand_velocity(offset, motion):
+    """Given the linear Jacobian, the motion beyond the cone's edge is changed only along J^+ (0, u), the
+    motion that turns the tool about u in place: it still stops the tilting, and (undamped) the hand's
+    linear velocity J_v m is kept."""
+    fb = feedback(np.clip(Q_DEFAULT + offset, JOINT.q_min, JOINT.q_max))
+    rotation, linear, angular = fb.ee.rotation[0], fb.ee.jacobian[0, :3], fb.ee.jacobian[0, 3:]
+    max_tilt = np.radians(20.0)
+    bounded = rotations.bound_tilt_joint_motion(
+        rotation[None], angular[None], motion[None], max_tilt, linear[None], damping=1e-6
+    )[0]
+    if _tilt_of(rotation) < max_tilt:
+        np.testing.assert_array_equal(bounded, motion)
+        return
+    h = 1e-6
+    tilt_rate = (_tilt_of(rodrigues(angular @ bounded * h) @ rotation) - _tilt_of(rotation)) / h
+    assert tilt_rate <= 1e-4
+    np.testing.assert_allclose(linear @ bounded, linear @ motion, atol=1e-6)
+    turn_in_place = np.linalg.pinv(fb.ee.jacobian[0]) @ np.r_[0.0, 0.0, 0.0, _tilting_axis_of(rotation)]
+    change = bounded - motion
+    along = np.dot(change, turn_in_place) / np.dot(turn_in_place, turn_in_place) * turn_in_place
+    np.testing.assert_allclose(change, along, atol=1e-6)
+
+
 JOINT_TILT_SPACES = [n for n in ACTION_SPACE_NAMES if SPACES.split(n)[0] in ("jp", "jv")]
 
 
@@ -817,28 +842,42 @@ JOINT_TILT_SPACES = [n for n in ACTION_SPACE_NAMES if SPACES.split(n)[0] in ("jp
 def test_joint_spaces_bound_the_tilt_their_motions_ask(name):
     """action_space.max_tilt on a joint position or velocity space: with the hand tilted beyond the bound,
     an action whose joint motion tilts it further is commanded without that part (with none it tilts on);
-    within the bound it is unchanged. For a multi-step space the kept target is the bounded one."""
+    within the bound it is unchanged. For a multi-step space the kept target is the bounded one. With
+    tilt_correction=keep_hand_velocity the hand's linear velocity is (to the damping) the unbounded one's;
+    least_change changes it."""
     q = Q_DEFAULT.copy()
     q[5] += 0.8  # joint 6 tilts the tool about 46 degrees from straight down
     tilted, upright = feedback(q), feedback(Q_DEFAULT)
     g = tilted.ee.jacobian[0, 3:].T @ _tilting_axis_of(tilted.ee.rotation[0])  # m . g < 0: m tilts the hand further
-    for fb, bound, tilts_on in ((tilted, "30", False), (tilted, "null", True), (upright, "30", True)):
-        sp = space(name, f"action_space.max_tilt={bound}")
+    cases = {
+        "least": (tilted, "30", "least_change", False),
+        "keep": (tilted, "30", "keep_hand_velocity", False),
+        "none": (tilted, "null", "least_change", True),
+        "upright": (upright, "30", "least_change", True),
+    }
+    hand_velocity = {}
+    for case, (fb, bound, correction, tilts_on) in cases.items():
+        sp = space(name, f"action_space.max_tilt={bound}", f"action_space.tilt_correction={correction}")
         sp.reset(fb)
-        if name == "jp":  # an absolute target: the action that asks for q_d = q - 0.05 sign(g)
-            a = sp.base.unscale(fb.q - 0.05 * np.sign(g))
+        if name == "jp":  # an absolute target: the action that asks for q_d = q - 0.02 sign(g)
+            a = sp.base.unscale(fb.q - 0.02 * np.sign(g))
         else:
-            a = -0.5 * np.sign(g)[None]
+            a = -0.1 * np.sign(g)[None]
         command, v_d = sp(a, fb)
         motion = command.value - fb.q if command.mode == "position" else command.value
         np.testing.assert_array_equal(sp.integrator.previous, v_d)
         rotation = fb.ee.rotation[0]
         omega = fb.ee.jacobian[0, 3:] @ motion[0]
-        tilt_rate = (_tilt_of(rodrigues(omega * 1e-6) @ rotation) - _tilt_of(rotation)) / 1e-6
+        hand_velocity[case] = fb.ee.jacobian[0, :3] @ motion[0]
+        turn = omega * 1e-6 / max(np.linalg.norm(omega), 1e-12)  # 1e-6 rad about omega, however slow it is
+        tilt_rate = (_tilt_of(rodrigues(turn) @ rotation) - _tilt_of(rotation)) / 1e-6  # per unit of turn
         if tilts_on:
-            assert tilt_rate > 1e-3
+            assert tilt_rate > 1e-2
         else:
-            assert abs(tilt_rate) < 1e-4
+            assert abs(tilt_rate) < 1e-3
+    asked = np.linalg.norm(hand_velocity["none"])
+    assert np.linalg.norm(hand_velocity["keep"] - hand_velocity["none"]) < 0.05 * asked
+    assert np.linalg.norm(hand_velocity["least"] - hand_velocity["none"]) > 0.3 * asked
 
 
 @PROPERTY
