@@ -790,37 +790,20 @@ def test_cv_spaces_bound_the_tilt_their_rates_ask():
             assert abs(tilt_rate) < 1e-3
 
 
+@pytest.mark.parametrize("keep_hand_velocity", [False, True])
 @PROPERTY
 @given(arrays(np.float64, 7, elements=st.floats(-0.9, 0.9)), arrays(np.float64, 7, elements=st.floats(-1, 1)))
-def test_bound_tilt_joint_motion_stops_only_what_tilts_further(offset, motion):
+def test_bound_tilt_joint_motion_stops_only_what_tilts_further(keep_hand_velocity, offset, motion):
     """Within the cone a joint motion passes unchanged; at or beyond its edge the tilt its angular velocity
-    J_w m causes is at most 0, and the motion changed only along g = J_w^T u (u the tilting axis)."""
-    fb = feedback(np.clip(Q_DEFAULT + offset, JOINT.q_min, JOINT.q_max))
-    rotation, angular = fb.ee.rotation[0], fb.ee.jacobian[0, 3:]
-    max_tilt = np.radians(20.0)
-    bounded = rotations.bound_tilt_joint_motion(rotation[None], angular[None], motion[None], max_tilt)[0]
-    if _tilt_of(rotation) < max_tilt:
-        np.testing.assert_array_equal(bounded, motion)
-        return
-    h = 1e-6
-    tilt_rate = (_tilt_of(rodrigues(angular @ bounded * h) @ rotation) - _tilt_of(rotation)) / h
-    assert tilt_rate <= 1e-4
-    g = angular.T @ _tilting_axis_of(rotation)
-    change = bounded - motion
-    np.testing.assert_allclose(change - np.dot(change, g) / np.dot(g, g) * g, 0.0, atol=1e-12)
-
-
-@PROPERTY
-@given(arrays(np.float64, 7, elements=st.floats(-0.9, 0.9)), arrays(np.float64, 7, elements=st.floats(-1, 1)))
-def test_bound_tilt_joint_motion_can_keep_the_hand_velocity(offset, motion):
-    """Given the linear Jacobian, the motion beyond the cone's edge is changed only along J^+ (0, u), the
-    motion that turns the tool about u in place: it still stops the tilting, and (undamped) the hand's
-    linear velocity J_v m is kept."""
+    J_w m causes is at most 0, and the motion changed only along g = J_w^T u (u the tilting axis), or,
+    given the linear Jacobian, along J^+ (0, u), the motion that turns the tool about u in place, which
+    (undamped) keeps the hand's linear velocity J_v m."""
     fb = feedback(np.clip(Q_DEFAULT + offset, JOINT.q_min, JOINT.q_max))
     rotation, linear, angular = fb.ee.rotation[0], fb.ee.jacobian[0, :3], fb.ee.jacobian[0, 3:]
     max_tilt = np.radians(20.0)
+    keep = linear[None] if keep_hand_velocity else None
     bounded = rotations.bound_tilt_joint_motion(
-        rotation[None], angular[None], motion[None], max_tilt, linear[None], damping=1e-6
+        rotation[None], angular[None], motion[None], max_tilt, keep, damping=1e-6
     )[0]
     if _tilt_of(rotation) < max_tilt:
         np.testing.assert_array_equal(bounded, motion)
@@ -828,11 +811,15 @@ def test_bound_tilt_joint_motion_can_keep_the_hand_velocity(offset, motion):
     h = 1e-6
     tilt_rate = (_tilt_of(rodrigues(angular @ bounded * h) @ rotation) - _tilt_of(rotation)) / h
     assert tilt_rate <= 1e-4
-    np.testing.assert_allclose(linear @ bounded, linear @ motion, atol=1e-6)
-    turn_in_place = np.linalg.pinv(fb.ee.jacobian[0]) @ np.r_[0.0, 0.0, 0.0, _tilting_axis_of(rotation)]
+    axis = _tilting_axis_of(rotation)
+    if keep_hand_velocity:
+        direction = np.linalg.pinv(fb.ee.jacobian[0]) @ np.r_[0.0, 0.0, 0.0, axis]
+        np.testing.assert_allclose(linear @ bounded, linear @ motion, atol=1e-6)
+    else:
+        direction = angular.T @ axis
     change = bounded - motion
-    along = np.dot(change, turn_in_place) / np.dot(turn_in_place, turn_in_place) * turn_in_place
-    np.testing.assert_allclose(change, along, atol=1e-6)
+    along = np.dot(change, direction) / np.dot(direction, direction) * direction
+    np.testing.assert_allclose(change, along, atol=1e-6 if keep_hand_velocity else 1e-12)
 
 
 JOINT_TILT_SPACES = [n for n in ACTION_SPACE_NAMES if SPACES.split(n)[0] in ("jp", "jv")]
