@@ -80,8 +80,9 @@ ONLY_WITH = {
 
 
 def _section(setup: dict, parents) -> dict:
+    """The section of a setup under `parents` ({} where the setup has none, e.g. a tune study's)."""
     for name in parents:
-        setup = setup[name]
+        setup = setup.get(name, {})
     return setup
 
 

@@ -130,8 +130,8 @@ D327619_VALUES = {
 }
 #: The same for the spaces' own values changed since.
 D327619_SPACE_VALUES = {
-    "oi_delta_jv": ["action_space.c=0.5"],
-    "mi_delta_jv": ["action_space.c=0.5"],
+    "oi_delta_jv": ["action_space.c=0.5", "action_space.max_tilt=null"],  # push item 46
+    "mi_delta_jv": ["action_space.c=0.5", "action_space.max_tilt=null"],
     **{name: ["action_space.max_tilt=null"] for name in ("cp", "oi_delta_cp", "mi_delta_cp")},  # push item 34
     "jp": ["action_space.max_tilt=null"],  # push item 44
 }

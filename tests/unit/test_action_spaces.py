@@ -46,6 +46,7 @@ V_CART = np.array([1.7] * 3 + [2.5] * 3)
 A_CART = np.array([13.0] * 3 + [25.0] * 3)
 CP_BOX = (np.array([0.2, -0.6, 0.0]), np.array([0.8, 0.6, 0.8]))  # conf/action_space/*.yaml position_min/max
 CP_MAX_TILT = np.radians(30.0)  # conf/action_space/cp.yaml max_tilt
+JOINT_MAX_TILT = np.radians(20.0)  # the smallest bound of a joint space (oi_delta_jv.yaml, mi_delta_jv.yaml)
 
 
 # Helpers --------------------------------------------------------------------------------------------
@@ -78,16 +79,23 @@ def feedback(q, dq=None, tau=None) -> Feedback:
 
 def random_feedback(rng, n, spread=0.3, speed=0.1) -> Feedback:
     """Configurations around q_def with the end effector inside the cp target box and the tool within
-    the cp spaces' tilt bound (a feasible cp target), slow motion."""
+    every space's tilt bound (a feasible cp target, and one no joint space's bound changes), slow motion."""
     q = np.empty((n, N_JOINTS))
     for i in range(n):
         while True:
             q[i] = np.clip(Q_DEFAULT + rng.uniform(-spread, spread, N_JOINTS), JOINT.q_min, JOINT.q_max)
             tool = KIN(q[i])
             inside = np.all((tool.position[0] > CP_BOX[0] + 0.01) & (tool.position[0] < CP_BOX[1] - 0.01))
-            if inside and _tilt_of(tool.rotation[0]) < CP_MAX_TILT - 0.01:
+            if inside and _tilt_of(tool.rotation[0]) < min(CP_MAX_TILT, JOINT_MAX_TILT) - 0.01:
                 break
     return feedback(q, rng.uniform(-speed, speed, (n, N_JOINTS)), rng.uniform(-5, 5, (n, N_JOINTS)))
+
+
+def test_random_feedback_is_within_every_default_tilt_bound():
+    """random_feedback's tilt limit is below every space's default max_tilt, so no bound changes what the
+    integrator tests check (a copy of the configs' smallest bound that drifted would fail here)."""
+    bounds = [b for b in (getattr(space(n).base, "max_tilt", None) for n in ACTION_SPACE_NAMES) if b is not None]
+    assert min(CP_MAX_TILT, JOINT_MAX_TILT) <= min(bounds) + 1e-12
 
 
 def kind(name: str) -> tuple[str, str]:
@@ -955,12 +963,12 @@ def test_log_map_near_pi():
 # The refactoring into the registry kept every space's numbers ------------------------------------------
 GOLDEN = Path(__file__).parent / "data" / "action_space_targets.npz"
 #: The file holds each space at its values of then: the delta-JV spaces' c was 0.5 (it is 1.0 since), and the
-#: CP spaces and JP had no tilt bound (30 degrees since).
+#: CP spaces, JP, OI-dJP and the delta-JV spaces had no tilt bound (30 or 20 degrees since).
 GOLDEN_OVERRIDES = {
-    "oi_delta_jv": ("action_space.c=0.5",),
-    "mi_delta_jv": ("action_space.c=0.5",),
+    "oi_delta_jv": ("action_space.c=0.5", "action_space.max_tilt=null"),
+    "mi_delta_jv": ("action_space.c=0.5", "action_space.max_tilt=null"),
     # no tilt bound then
-    **{name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp", "jp")},
+    **{name: ("action_space.max_tilt=null",) for name in ("cp", "oi_delta_cp", "mi_delta_cp", "jp", "oi_delta_jp")},
 }
 
 
