@@ -26,7 +26,7 @@ from typing import Any, ClassVar, Literal, Optional
 import numpy as np
 from omegaconf import MISSING
 
-from pipeline.control import rotations
+from pipeline.control import ik, rotations
 from pipeline.control.ik import joint_velocity_for_twist
 from pipeline.errors import ConfigError
 from pipeline.robot.kinematics import EndEffectorState
@@ -348,38 +348,55 @@ def _tilt_correction_param() -> Any:
     return param(
         "what the tilt bound changes: least_change (of the joint motion) or keep_hand_velocity",
         tilt_correction,
-        default="least_change",
+        default=TILT_CORRECTIONS[0],
     )
 
 
-def _bound_joint_tilt(space, motion: np.ndarray, fb: Feedback) -> np.ndarray:
-    """A joint motion (velocity, or offset q_d - q) without the part that tilts the hand further where
-    it is at or beyond the space's max_tilt (rad): rotations.bound_tilt_joint_motion, along the
-    direction the space's tilt_correction names."""
-    keep = fb.ee.jacobian[:, :3] if space.tilt_correction == "keep_hand_velocity" else None
-    return rotations.bound_tilt_joint_motion(fb.ee.rotation, fb.ee.jacobian[:, 3:], motion, space.max_tilt, keep)
+class JointTiltBound:
+    """The hand's tilt bound of the spaces that command joints (JP, JV and their deltas): `bound` takes
+    out the part of a joint motion that tilts the hand further where it is at or beyond max_tilt,
+    along the direction tilt_correction names (rotations.bound_tilt_joint_motion). The class values
+    hold for a subclass whose Params lacks the fields: no bound."""
+
+    max_tilt: Optional[float] = None  # rad
+    tilt_correction: str = TILT_CORRECTIONS[0]
+    ik_damping: float = 0.05  # keep_hand_velocity's damped pseudo-inverse: controller.ik_damping
+
+    @classmethod
+    def from_config(cls, params, controller):
+        space = super().from_config(params, controller)
+        space.ik_damping = controller.ik_damping
+        return space
+
+    def bounded_motion(self, motion: np.ndarray, fb: Feedback) -> np.ndarray:
+        """A joint motion (velocity, or offset q_d - q) without the part that tilts the hand further."""
+        jacobian = fb.ee.jacobian
+        turn_in_place = None
+        if self.tilt_correction == "keep_hand_velocity":
+
+            def turn_in_place(rows, axis):
+                return ik.turn_in_place(jacobian[rows], axis, self.ik_damping)
+
+        return rotations.bound_tilt_joint_motion(fb.ee.rotation, jacobian[:, 3:], motion, self.max_tilt, turn_in_place)
 
 
 @SPACES.register
-class JointPosition(BaseSpace):
+class JointPosition(JointTiltBound, BaseSpace):
     """JP: q_d = s(a) over the joint range; dq_d is q_d's difference at the controller rate."""
 
     name, label, domain, order, absolute = "jp", "JP", "joint", "position", True
     variable, mode, dim = "joint positions q, rad", "position", N_JOINTS
-
-    max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
-    tilt_correction: str = "least_change"
 
     @dataclass
     class Params(ActionSpaceConfig):
         max_tilt: Optional[float] = max_tilt_param("q_d - q may turn it to")
         tilt_correction: str = _tilt_correction_param()
 
-    def __init__(self, max_tilt: float | None = None, tilt_correction: str = "least_change"):
+    def __init__(self, max_tilt: float | None = None, tilt_correction: str = TILT_CORRECTIONS[0]):
         self.max_tilt, self.tilt_correction = max_tilt_radians(max_tilt), tilt_correction
 
     def bound(self, v_d, fb):
-        return v_d if self.max_tilt is None else self.clip(fb.q + _bound_joint_tilt(self, v_d - fb.q, fb))
+        return v_d if self.max_tilt is None else self.clip(fb.q + self.bounded_motion(v_d - fb.q, fb))
 
     def limits(self):
         return JOINT.q_min, JOINT.q_max
@@ -396,14 +413,11 @@ class JointPosition(BaseSpace):
 
 
 @SPACES.register
-class JointVelocity(BaseSpace):
+class JointVelocity(JointTiltBound, BaseSpace):
     """JV: dq_d = s(a) within a fraction of Franka's velocity limits; q_d integrates it."""
 
     name, label, domain, order, absolute = "jv", "JV", "joint", "velocity", False
     variable, mode, dim = "joint velocities dq, rad/s", "velocity", N_JOINTS
-
-    max_tilt: Optional[float] = None  # rad; a subclass whose Params has no max_tilt has no bound
-    tilt_correction: str = "least_change"
 
     @dataclass
     class Params(ActionSpaceConfig):
@@ -412,13 +426,13 @@ class JointVelocity(BaseSpace):
         tilt_correction: str = _tilt_correction_param()
 
     def __init__(
-        self, velocity_fraction: float = 1.0, max_tilt: float | None = None, tilt_correction: str = "least_change"
+        self, velocity_fraction: float = 1.0, max_tilt: float | None = None, tilt_correction: str = TILT_CORRECTIONS[0]
     ):
         self.dq_limit = velocity_fraction * JOINT.dq_max
         self.max_tilt, self.tilt_correction = max_tilt_radians(max_tilt), tilt_correction
 
     def bound(self, v_d, fb):
-        return v_d if self.max_tilt is None else self.clip(_bound_joint_tilt(self, v_d, fb))
+        return v_d if self.max_tilt is None else self.clip(self.bounded_motion(v_d, fb))
 
     def limits(self):
         return -self.dq_limit, self.dq_limit

@@ -17,10 +17,21 @@ def joint_velocity_for_twist(jacobian, twist, q, q_default, nullspace_gain: floa
     batched env.
     """
     pull = nullspace_gain * (q_default - q)
-    residual = twist - matvec(jacobian, pull)
+    return pull + damped_pseudo_inverse_times(jacobian, twist - matvec(jacobian, pull), damping)
+
+
+def damped_pseudo_inverse_times(jacobian, twist, damping: float) -> np.ndarray:
+    """J^+ twist with J^+ = J^T (J J^T + damping^2 I)^-1, batched: (N,6,7), (N,6) -> (N,7); one 6x6
+    solve per world."""
     jacobian_t = transposed(jacobian)
     gram = jacobian @ jacobian_t + (damping**2) * np.eye(jacobian.shape[-2])
-    return pull + matvec(jacobian_t, solve_spd(gram, residual))
+    return matvec(jacobian_t, solve_spd(gram, twist))
+
+
+def turn_in_place(jacobian, axis, damping: float) -> np.ndarray:
+    """J^+ (0, u): the joint velocity that turns the tool about the unit axis u (world frame) without
+    moving it, to the damping; (N,6,7), (N,3) -> (N,7)."""
+    return damped_pseudo_inverse_times(jacobian, np.concatenate([np.zeros_like(axis), axis], axis=-1), damping)
 
 
 _ENTRYWISE_FROM = 512  # batch size from which solve_spd's entrywise Cholesky beats np.linalg.solve

@@ -8,6 +8,8 @@ rotation matrix. CV commands angular velocity as rates of intrinsic XYZ Euler an
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 _EPS = 1e-9
@@ -213,27 +215,26 @@ def bound_tilt_joint_motion(
     angular_jacobian: np.ndarray,
     motion: np.ndarray,
     max_tilt: float,
-    linear_jacobian: np.ndarray | None = None,
-    damping: float = 0.05,
+    turn_in_place: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> np.ndarray:
     """Joint motions (velocities, or offsets q_d - q) with the part that tilts the z axis further from
     straight down (world -z) taken out where a rotation is at or beyond max_tilt (rad): bound_tilt_rate
     for spaces that command joints. A motion m turns the tool at J_w m, whose part about the tilting
     axis u is m . g with g = J_w^T u; where that tilts further (m . g < 0) it is taken out along a
-    direction d, m - (m . g) / (g . d) d. Without linear_jacobian d = g, the least change of m; with it
-    d = J^+ (0, u), the motion that turns the tool about u without moving it (J = [J_v; J_w], damped
-    pseudo-inverse J^T (J J^T + damping^2 I)^-1), so the hand's linear velocity is kept.
-    (..., 3, 3), (..., 3, 7), (..., 7)[, (..., 3, 7)] -> (..., 7); within the cone, unchanged."""
+    direction d, m - (m . g) / (g . d) d. Without turn_in_place d = g, the least change of m; with it
+    d = turn_in_place(rows, u[rows]) for the rows that tilt further (a boolean mask over the batch),
+    e.g. ik.turn_in_place, the motion that turns the tool about u without moving it, so the hand's
+    linear velocity is kept; it is called only for those rows.
+    (..., 3, 3), (..., 3, 7), (..., 7) -> (..., 7); within the cone, unchanged."""
     axis, defined = _tilting_axis(rotation)
     g = matvec(transposed(angular_jacobian), axis)
-    if linear_jacobian is None:
-        direction = g
-    else:
-        jacobian = np.concatenate([linear_jacobian, angular_jacobian], axis=-2)
-        jacobian_t = transposed(jacobian)
-        gram = jacobian @ jacobian_t + damping**2 * np.eye(6)
-        turn = np.concatenate([np.zeros_like(axis), axis], axis=-1)
-        direction = matvec(jacobian_t, np.linalg.solve(gram, turn[..., None])[..., 0])
-    toward, along = _dot(motion, g), _dot(g, direction)
-    away = (tilt(rotation) >= max_tilt) & (toward < 0.0) & defined & (along > _EPS)
+    toward = _dot(motion, g)
+    further = (tilt(rotation) >= max_tilt) & (toward < 0.0) & defined
+    direction = g
+    if turn_in_place is not None:
+        direction = np.zeros_like(g)
+        if further.any():
+            direction[further] = turn_in_place(further, axis[further])
+    along = _dot(g, direction)
+    away = further & (along > _EPS)
     return motion - np.where(away, toward / np.maximum(along, _EPS), 0.0)[..., None] * direction

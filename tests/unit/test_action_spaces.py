@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from pipeline.compose import load_config
-from pipeline.control import rotations
+from pipeline.control import ik, rotations
 from pipeline.control.action_spaces import (
     ACTION_SPACE_NAMES,
     SPACES,
@@ -809,10 +809,12 @@ def test_bound_tilt_joint_motion_stops_only_what_tilts_further(keep_hand_velocit
     fb = feedback(np.clip(Q_DEFAULT + offset, JOINT.q_min, JOINT.q_max))
     rotation, linear, angular = fb.ee.rotation[0], fb.ee.jacobian[0, :3], fb.ee.jacobian[0, 3:]
     max_tilt = np.radians(20.0)
-    keep = linear[None] if keep_hand_velocity else None
-    bounded = rotations.bound_tilt_joint_motion(
-        rotation[None], angular[None], motion[None], max_tilt, keep, damping=1e-6
-    )[0]
+
+    def turn_in_place(rows, axis):
+        return ik.turn_in_place(fb.ee.jacobian[rows], axis, damping=1e-6)
+
+    keep = turn_in_place if keep_hand_velocity else None
+    bounded = rotations.bound_tilt_joint_motion(rotation[None], angular[None], motion[None], max_tilt, keep)[0]
     if _tilt_of(rotation) < max_tilt:
         np.testing.assert_array_equal(bounded, motion)
         return
@@ -828,6 +830,35 @@ def test_bound_tilt_joint_motion_stops_only_what_tilts_further(keep_hand_velocit
     change = bounded - motion
     along = np.dot(change, direction) / np.dot(direction, direction) * direction
     np.testing.assert_allclose(change, along, atol=1e-6 if keep_hand_velocity else 1e-12)
+
+
+def test_bound_tilt_joint_motion_asks_turn_in_place_only_for_the_rows_it_changes():
+    """The direction keep_hand_velocity takes the tilt out along costs a 6x6 solve a world: it is asked
+    for the rows beyond the bound whose motion tilts further, and no other; a batch without one asks
+    nothing."""
+    q = np.repeat(Q_DEFAULT[None], 3, axis=0)
+    q[1:, 5] += 0.8  # rows 1 and 2 tilted about 46 degrees
+    fb = feedback(q)
+    g = rotations.matvec(
+        rotations.transposed(fb.ee.jacobian[:, 3:]), np.stack([_tilting_axis_of(r) for r in fb.ee.rotation])
+    )
+    motion = np.stack([-np.sign(g[0]), -np.sign(g[1]), np.sign(g[2])])  # row 1 tilts further, row 2 back
+    asked = []
+
+    def turn_in_place(rows, axis):
+        asked.append(rows.copy())
+        return ik.turn_in_place(fb.ee.jacobian[rows], axis, 0.05)
+
+    max_tilt = np.radians(30.0)
+    bounded = rotations.bound_tilt_joint_motion(fb.ee.rotation, fb.ee.jacobian[:, 3:], motion, max_tilt, turn_in_place)
+    assert len(asked) == 1 and asked[0].tolist() == [False, True, False]
+    np.testing.assert_array_equal(bounded[[0, 2]], motion[[0, 2]])
+    assert not np.array_equal(bounded[1], motion[1])
+    asked.clear()
+    rotations.bound_tilt_joint_motion(
+        fb.ee.rotation[[0]], fb.ee.jacobian[[0], 3:], motion[[0]], max_tilt, turn_in_place
+    )
+    assert asked == []
 
 
 JOINT_TILT_SPACES = [n for n in ACTION_SPACE_NAMES if SPACES.split(n)[0] in ("jp", "jv")]
