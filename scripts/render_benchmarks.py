@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from pipeline.report.tables import replace_between
+
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "docs" / "bench"
 COMMANDS = {
@@ -235,13 +237,6 @@ def tune_table(df: pd.DataFrame) -> str:
         table["date"] = trials["date"].to_numpy()
         parts += [table.to_markdown(index=False), ""]
     return "\n".join(parts).rstrip()
-
-
-def replace_between(text: str, name: str, body: str) -> str:
-    """text with the part between <!-- name:begin --> and <!-- name:end --> replaced by body."""
-    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-    head, rest = text.split(begin, 1)
-    return head + begin + "\n" + body + "\n" + end + rest.split(end, 1)[1]
 
 
 def _median_or_dash(values: pd.Series) -> str:

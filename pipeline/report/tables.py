@@ -428,3 +428,10 @@ def write_gap(table: pd.DataFrame, out_dir: Path) -> dict[str, Path]:
     paths["gap_md"].write_text(gap_markdown(table))
     table.to_csv(paths["gap_csv"], index=False)
     return paths
+
+
+def replace_between(text: str, name: str, body: str) -> str:
+    """text with the part between <!-- name:begin --> and <!-- name:end --> replaced by body."""
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    head, rest = text.split(begin, 1)
+    return head + begin + "\n" + body + "\n" + end + rest.split(end, 1)[1]

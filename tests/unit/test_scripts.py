@@ -4,6 +4,7 @@ bench/sweep.py's study estimate."""
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -28,6 +29,30 @@ def test_the_readme_learning_table_is_the_rendered_one():
     assert render.replace_between(readme, "learning-table", table) == readme, (
         "README's learning table is stale: run python scripts/render_benchmarks.py"
     )
+
+
+def _sample_report():
+    spec = importlib.util.spec_from_file_location("sample_report", ROOT / "scripts" / "sample_report.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_readme_sample_tables_are_the_reports():
+    report = _sample_report()
+    readme = (ROOT / "README.md").read_text()
+    names = re.findall(r"<!-- sample-table:(\w+):begin -->", readme)
+    assert "sample" in names
+    for name in names:
+        tables = report.readme_tables((ROOT / "docs" / name / "table.md").read_text())
+        assert report.replace_between(readme, report.marker(name), tables) == readme, (
+            f"README's {name} tables are not docs/{name}/table.md's: run python scripts/sample_report.py ROOT {name}"
+        )
+
+
+def test_readme_tables_are_the_tables_of_a_report_in_order():
+    text = "# T\n\nintro\n\n## Reaching\n\n| a |\n|---|\n| 1 |\n\n## Pushing\n\n| b |\n|---|\n| 2 |\n"
+    assert _sample_report().readme_tables(text) == "| a |\n|---|\n| 1 |\n\n| b |\n|---|\n| 2 |"
 
 
 def test_todays_defaults_are_the_same_setups_on_any_cpu():
