@@ -8,7 +8,10 @@ precision, minibatch size, optimizer, compile):
     python bench/ppo_update.py                          # reach and push, jv and jt networks, 2048
     python bench/ppo_update.py --tasks push --minibatch 2048 4096
     python bench/ppo_update.py --tasks push --spaces jv --optimizer plain fused --compile off on
+    python bench/ppo_update.py --tasks push --spaces jv --threads 1 --profile
 
+--profile adds "ops": the share of the update's CPU time each of its costliest operators takes
+(torch.profiler, self time: aten::mm and aten::addmm the matrix products, aten::tanh the activation).
 optimizer: Adam's plain loop over the parameters or its fused kernel (the training's); compiled: the
 actor's and critic's MLPs through torch.compile. At --threads 1 timed in the process's CPU seconds
 (wall time on an idle machine, and steadier beside other work), else in wall seconds.
@@ -45,7 +48,15 @@ def fake_batch(env: PandaTorchEnv, actor, critic, size: int) -> TensorDict:
 
 
 def measure(
-    task: str, space: str, precision: str, size: int, threads: int, repeats: int, optimizer: str, compiled: bool
+    task: str,
+    space: str,
+    precision: str,
+    size: int,
+    threads: int,
+    repeats: int,
+    optimizer: str,
+    compiled: bool,
+    profile: bool = False,
 ) -> dict:
     clock = time.process_time if threads == 1 else time.perf_counter  # CPU time sums over threads
     cfg = validate(compose_config([f"task={task}", f"action_space={space}", "tracking=none"]))
@@ -59,8 +70,8 @@ def measure(
     adam = make_optimizer(loss_module, 1e-4, fused=optimizer == "fused")
     batch = fake_batch(env, actor, critic, size)
     times, adam_times = [], []
-    for i in range(repeats + 3):  # the first few warm up the kernels
-        start = clock()
+
+    def update() -> float:
         with autocast(precision):
             losses = loss_module(batch)
         loss = losses["loss_objective"] + losses["loss_critic"]
@@ -69,11 +80,25 @@ def measure(
         torch.nn.utils.clip_grad_norm_(loss_module.parameters(), 1.0)
         stepped = clock()
         adam.step()
+        return stepped
+
+    for i in range(repeats + 3):  # the first few warm up the kernels
+        start = clock()
+        stepped = update()
         if i >= 3:
             times.append(clock() - start)
             adam_times.append(clock() - stepped)
+    ops = None
+    if profile:
+        with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+            for _ in range(repeats):
+                update()
+        events = prof.key_averages()
+        total = sum(e.self_cpu_time_total for e in events)
+        costliest = sorted(events, key=lambda e: e.self_cpu_time_total, reverse=True)[:6]
+        ops = {e.key: round(e.self_cpu_time_total / total, 3) for e in costliest}
     vec_env.close()
-    return {
+    row = {
         "task": task,
         "network": space,
         "precision": precision,
@@ -85,6 +110,9 @@ def measure(
         "threads": threads,
         "bf16_units": cpu_bf16_units(),  # amx_bf16 and/or avx512_bf16: bf16's gain differs between them
     }
+    if ops is not None:
+        row["ops"] = ops
+    return row
 
 
 def main() -> None:
@@ -96,6 +124,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--optimizer", nargs="+", choices=["plain", "fused"], default=["fused"])
     parser.add_argument("--compile", nargs="+", choices=["off", "on"], default=["off"])
+    parser.add_argument("--profile", action="store_true", help="add each costliest operator's share of the time")
     args = parser.parse_args()
     precisions = ["fp32", "bf16"] if cpu_has_fast_bf16() else ["fp32"]
     for task in args.tasks:
@@ -103,7 +132,9 @@ def main() -> None:
             for size, precision, optimizer, compiled in itertools.product(
                 args.minibatch, precisions, args.optimizer, args.compile
             ):
-                row = measure(task, space, precision, size, args.threads, args.repeats, optimizer, compiled == "on")
+                row = measure(
+                    task, space, precision, size, args.threads, args.repeats, optimizer, compiled == "on", args.profile
+                )
                 print(json.dumps(row), flush=True)
 
 
