@@ -3,9 +3,12 @@
 python bench/sweep.py --root outputs/sample     # reach x 13 spaces x seed 0 (and a push run)
 python scripts/sample_report.py outputs/sample                       # -> docs/sample
 python scripts/sample_report.py outputs/sample_safety sample_safety  # -> docs/sample_safety
-python scripts/sample_report.py outputs/sample outputs/more -- sample  # several roots, one report
+python scripts/sample_report.py docs/sample outputs/more -- sample  # the kept sample plus new runs
 
-Where the README has a block <!-- sample-table:NAME:begin --> ... <!-- sample-table:NAME:end --> for the
+The report keeps what it read of each run (metrics.json, config.yaml, gap.json and train.csv's curve
+columns; no checkpoints or episode tables) in docs/NAME/runs, so a later session on a fresh machine
+adds runs to it by naming docs/NAME as a root: a run of the same task, space and seed replaces the kept
+one (the last root wins). Where the README has a block <!-- sample-table:NAME:begin --> ... <!-- sample-table:NAME:end --> for the
 report's folder docs/NAME, its tables are written there too, so the README's numbers are the report's.
 """
 
@@ -13,9 +16,13 @@ from __future__ import annotations
 
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
+import pandas as pd
+
 from pipeline.report import write_report
+from pipeline.report.collect import CURVE_COLUMNS, find_run_dirs
 from pipeline.report.tables import replace_between
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,6 +41,28 @@ def readme_tables(table_md: str) -> str:
     return "\n\n".join(tables)
 
 
+KEPT = ("metrics.json", "config.yaml", "gap.json")  # what the report reads of a run, besides train.csv
+
+
+def keep_inputs(runs_root: Path, kept: Path) -> int:
+    """Copy what the report reads of each run under runs_root into kept/<task>/<space>/seed<k>
+    (train.csv cut to its curve columns), replacing a run kept there before; returns the runs copied."""
+    copied = 0
+    for run in find_run_dirs(runs_root):
+        dest = kept / run.relative_to(runs_root)
+        if dest.exists():
+            shutil.rmtree(dest)
+        dest.mkdir(parents=True)
+        for name in KEPT:
+            if (run / name).is_file():
+                shutil.copy2(run / name, dest / name)
+        if (run / "train.csv").is_file():
+            curve = pd.read_csv(run / "train.csv")
+            curve[[c for c in CURVE_COLUMNS if c in curve.columns]].to_csv(dest / "train.csv", index=False)
+        copied += 1
+    return copied
+
+
 def marker(name: str) -> str:
     return f"sample-table:{name}"
 
@@ -49,10 +78,17 @@ def main() -> None:
         if not (sample / "runs").is_dir():
             sys.exit(f"error: {sample}/runs is not a folder of runs (paths.root of the sample's runs)")
     out = ROOT / "docs" / name
-    if out.exists():
-        shutil.rmtree(out)
-    result = write_report([sample / "runs" for sample in roots], out)
-    print(f"{result['n_runs']} runs -> {out}")
+    with tempfile.TemporaryDirectory() as tmp:
+        staged = Path(tmp) / "runs"
+        staged.mkdir()
+        for sample in roots:
+            keep_inputs(sample / "runs", staged)
+        if out.exists():
+            shutil.rmtree(out)
+        out.mkdir(parents=True)
+        shutil.copytree(staged, out / "runs")
+    result = write_report([out / "runs"], out)
+    print(f"{result['n_runs']} runs -> {out} (their inputs kept in {out / 'runs'})")
     readme = README.read_text()
     if f"<!-- {marker(name)}:begin -->" in readme:
         README.write_text(replace_between(readme, marker(name), readme_tables((out / "table.md").read_text())))

@@ -8,6 +8,7 @@ import re
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from pipeline.compose import compose_config
@@ -70,7 +71,6 @@ def test_todays_defaults_are_the_same_setups_on_any_cpu():
 
 
 def test_a_run_whose_overrides_the_defaults_adopted_counts_as_a_default_run():
-    import pandas as pd
 
     render = _renderer()
     current = sorted(render.current_setups("reach", "jv"))[0]
@@ -93,7 +93,6 @@ def test_replace_between_keeps_what_is_outside_the_markers():
 
 
 def test_reward_terms_averages_each_term_per_window_of_frames():
-    import pandas as pd
 
     spec = importlib.util.spec_from_file_location("reward_terms", ROOT / "scripts" / "reward_terms.py")
     module = importlib.util.module_from_spec(spec)
@@ -118,7 +117,6 @@ def test_reward_terms_averages_each_term_per_window_of_frames():
 def _episode(episode, obj_x, goal_x, ee_x, success_at_end=False, steps=60):
     """An eval_sim episode along x: the box from obj_x[0] to obj_x[1], the hand at ee_x throughout."""
     import numpy as np
-    import pandas as pd
 
     t = np.arange(steps)
     box = np.interp(t, [0, steps // 2, steps - 1], [obj_x[0], obj_x[1], obj_x[1]])  # moves, then stalls
@@ -130,7 +128,6 @@ def _episode(episode, obj_x, goal_x, ee_x, success_at_end=False, steps=60):
 
 def test_push_episodes_names_how_each_episode_ended():
     import numpy as np
-    import pandas as pd
 
     spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
     module = importlib.util.module_from_spec(spec)
@@ -177,7 +174,6 @@ def test_push_episodes_names_how_each_episode_ended():
 
 
 def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
-    import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
     from learning import setup_id
@@ -210,7 +206,6 @@ def test_the_study_estimate_sums_five_seeds_of_every_pair_at_todays_defaults():
 
 
 def test_the_study_estimate_at_one_precision_counts_only_its_runs():
-    import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
     from learning import setup_id
@@ -280,7 +275,6 @@ def test_hand_tilt_is_zero_at_the_default_pose_and_follows_the_wrist():
     """push_episodes.hand_tilt on the bare model: at q_def the tool points straight down; turning the
     wrist about its own axis (joint 7) keeps it so, bending joint 6 by 0.3 rad tilts it by about that much."""
     import numpy as np
-    import pandas as pd
 
     from pipeline.control.action_spaces import Q_DEFAULT
 
@@ -296,7 +290,6 @@ def test_hand_tilt_is_zero_at_the_default_pose_and_follows_the_wrist():
 
 
 def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_area():
-    import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
     from learning import push_breakdown
@@ -318,7 +311,6 @@ def test_push_breakdown_splits_the_chained_episodes_by_first_episode_and_start_a
 
 
 def test_push_frames_to_a_level_are_read_per_bin_not_from_one_lucky_iteration():
-    import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
     from learning import binned, curve_points, first_reaching, frames_to
@@ -335,7 +327,6 @@ def test_push_frames_to_a_level_are_read_per_bin_not_from_one_lucky_iteration():
 
 
 def test_a_push_curve_does_not_end_on_its_last_iteration_alone():
-    import pandas as pd
 
     sys.path.insert(0, str(ROOT / "bench"))
     from learning import CURVE_BIN, binned, curve_of, curve_points, frames_to
@@ -357,7 +348,6 @@ def test_a_push_curve_does_not_end_on_its_last_iteration_alone():
 
 
 def test_the_tune_table_shows_each_studys_trials_with_the_best_marked():
-    import pandas as pd
 
     render = _renderer()
     rows = [
@@ -417,3 +407,29 @@ def test_push_policy_contacts_summarises_contacts_per_phase_and_world():
     assert [w["outcome"] for w in worlds] == ["stalled", "success"]
     assert worlds[0]["stalled_step"] == 270 and worlds[0]["after"] == {"top": 30, "side": 0, "none": 0}
     assert worlds[0]["hand_over_box_after"] == 1.0 and worlds[0]["table_friction"] == 0.7
+
+
+def test_a_sample_report_keeps_its_inputs_and_a_later_root_adds_to_them(tmp_path, monkeypatch):
+    """scripts/sample_report.py keeps what it read in docs/NAME/runs; naming docs/NAME as a root with new
+    runs rebuilds the report from both, a rerun of a (task, space, seed) replacing the kept one."""
+    from test_report import write_run
+
+    report = _sample_report()
+    first, later = tmp_path / "first", tmp_path / "later"
+    write_run(first / "runs", "reach", "jv", 0, {"sr_sim": 1.0, "er_final": 5.0})
+    write_run(first / "runs", "reach", "cp", 0, {"sr_sim": 0.5, "er_final": 4.0})
+    write_run(later / "runs", "reach", "cp", 0, {"sr_sim": 0.75, "er_final": 4.5})
+    (tmp_path / "README.md").write_text("no markers\n")
+    monkeypatch.setattr(report, "ROOT", tmp_path)
+    monkeypatch.setattr(report, "README", tmp_path / "README.md")
+    kept = tmp_path / "docs" / "s"
+    for argv in ([str(first), "--", "s"], [str(kept), str(later), "--", "s"]):
+        monkeypatch.setattr(sys, "argv", ["sample_report.py", *argv])
+        report.main()
+    runs = pd.read_csv(kept / "runs.csv").set_index("action_space")
+    assert sorted(runs.index) == ["cp", "jv"] and runs.loc["cp", "sr_sim"] == 0.75 and runs.loc["jv", "sr_sim"] == 1.0
+    assert sorted(p.name for p in (kept / "runs" / "reach" / "cp" / "seed0").iterdir()) == [
+        "config.yaml",
+        "metrics.json",
+        "train.csv",
+    ]
