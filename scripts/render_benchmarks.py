@@ -175,6 +175,38 @@ def learning_table(df: pd.DataFrame) -> str:
     return "\n".join(parts)
 
 
+RERUN_KEY = ["task", "action_space", "seed", "setup", "precision", "bf16_units", "threads"]
+
+
+def reruns_table(df: pd.DataFrame) -> str:
+    """Runs made again at other commits with the same setup, seed, precision, CPU kind and threads:
+    whether they ended where the first did (final success, frames to 80% and 95%), i.e. whether the
+    commits between changed what the pipeline learns."""
+    known = df.dropna(subset=["setup", "bf16_units", "threads"])
+    rows = []
+    for key, runs in known.groupby(RERUN_KEY, sort=False):
+        if runs["commit"].nunique() < 2:
+            continue
+        first, outcome = runs.iloc[0], ["sr_sim", "frames_to_80", "frames_to_95"]
+        same = all(runs[c].fillna(-1).eq(-1 if pd.isna(first[c]) else first[c]).all() for c in outcome)
+        rows.append(
+            dict(zip(RERUN_KEY[:3], key[:3]))
+            | {
+                "commits": " ".join(runs["commit"]),
+                "SR sim [%]": " ".join(f"{100 * v:.1f}" for v in runs["sr_sim"]),
+                "frames to 95%": " ".join("–" if pd.isna(v) else f"{v:.0f}" for v in runs["frames_to_95"]),
+                "same outcome": "yes" if same else "no",
+            }
+        )
+    if not rows:
+        return "No run made again at another commit yet."
+    table = pd.DataFrame(rows)
+    same = (table["same outcome"] == "yes").sum()
+    return f"{same} of {len(table)} reruns ended exactly where their first run did.\n\n" + table.to_markdown(
+        index=False
+    )
+
+
 def readme_learning_table(df: pd.DataFrame) -> str:
     """The README's Results table: per space, both tasks' simulated success at the current defaults
     (median and min over the seeds measured), beside the paper's; '–' where no run is at the defaults."""
@@ -265,7 +297,7 @@ def main() -> None:
         render = {
             "env_throughput": env_table,
             "env_throughput_repeats": repeats_table,
-            "learning": learning_table,
+            "learning": lambda d: learning_table(d) + "\n\n### Reruns\n\n" + reruns_table(d),
             "tune": tune_table,
         }.get(name, lambda d: d.to_markdown(index=False))
         parts += [render(df), ""]

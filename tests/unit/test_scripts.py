@@ -433,3 +433,27 @@ def test_a_sample_report_keeps_its_inputs_and_a_later_root_adds_to_them(tmp_path
         "metrics.json",
         "train.csv",
     ]
+
+
+def test_reruns_table_says_whether_a_rerun_ended_where_its_first_run_did():
+    base = {"task": "push", "seed": 0, "setup": "s", "precision": "bf16", "bf16_units": "avx512_bf16", "threads": 1}
+    rows = pd.DataFrame(
+        [
+            base | {"action_space": "jv", "commit": "a", "sr_sim": 0.9, "frames_to_80": 1.0, "frames_to_95": None},
+            base | {"action_space": "jv", "commit": "b", "sr_sim": 0.9, "frames_to_80": 1.0, "frames_to_95": None},
+            base | {"action_space": "cp", "commit": "a", "sr_sim": 0.9, "frames_to_80": 1.0, "frames_to_95": None},
+            base | {"action_space": "cp", "commit": "b", "sr_sim": 0.8, "frames_to_80": 1.0, "frames_to_95": None},
+            base | {"action_space": "cv", "commit": "a", "sr_sim": 0.9, "frames_to_80": 1.0, "frames_to_95": None},
+            base
+            | {"action_space": "cv", "commit": "b", "sr_sim": 0.9, "frames_to_80": 1.0, "frames_to_95": None}
+            | {"threads": 2},  # another thread count: not a rerun of the first
+        ]
+    )
+    table = _renderer().reruns_table(rows)
+    assert table.startswith("1 of 2 reruns ended exactly where their first run did.")
+    lines = {line.split("|")[2].strip(): line for line in table.splitlines() if line.startswith("| push")}
+    assert (
+        set(lines) == {"jv", "cp"}
+        and lines["jv"].rstrip(" |").endswith("yes")
+        and lines["cp"].rstrip(" |").endswith("no")
+    )
