@@ -44,11 +44,15 @@ def readme_tables(table_md: str) -> str:
 KEPT = ("metrics.json", "config.yaml", "gap.json")  # what the report reads of a run, besides train.csv
 
 
-def keep_inputs(runs_root: Path, kept: Path) -> int:
-    """Copy what the report reads of each run under runs_root into kept/<task>/<space>/seed<k>
-    (train.csv cut to its curve columns), replacing a run kept there before; returns the runs copied."""
-    copied = 0
+def keep_inputs(runs_root: Path, kept: Path) -> list[Path]:
+    """Copy what the report reads of each evaluated run under runs_root (one with metrics.json) into
+    kept/<task>/<space>/seed<k> (train.csv cut to its curve columns), replacing a run kept there
+    before; returns the runs left out, those still training or not yet evaluated."""
+    unfinished = []
     for run in find_run_dirs(runs_root):
+        if not (run / "metrics.json").is_file():
+            unfinished.append(run)
+            continue
         dest = kept / run.relative_to(runs_root)
         if dest.exists():
             shutil.rmtree(dest)
@@ -59,8 +63,7 @@ def keep_inputs(runs_root: Path, kept: Path) -> int:
         if (run / "train.csv").is_file():
             curve = pd.read_csv(run / "train.csv")
             curve[[c for c in CURVE_COLUMNS if c in curve.columns]].to_csv(dest / "train.csv", index=False)
-        copied += 1
-    return copied
+    return unfinished
 
 
 def marker(name: str) -> str:
@@ -82,7 +85,8 @@ def main() -> None:
         staged = Path(tmp) / "runs"
         staged.mkdir()
         for sample in roots:
-            keep_inputs(sample / "runs", staged)
+            for run in keep_inputs(sample / "runs", staged):
+                print(f"left out {run}: no metrics.json (training, or its evaluation stages not run)")
         if out.exists():
             shutil.rmtree(out)
         out.mkdir(parents=True)

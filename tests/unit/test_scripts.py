@@ -411,7 +411,8 @@ def test_push_policy_contacts_summarises_contacts_per_phase_and_world():
 
 def test_a_sample_report_keeps_its_inputs_and_a_later_root_adds_to_them(tmp_path, monkeypatch):
     """scripts/sample_report.py keeps what it read in docs/NAME/runs; naming docs/NAME as a root with new
-    runs rebuilds the report from both, a rerun of a (task, space, seed) replacing the kept one."""
+    runs rebuilds the report from both, a rerun of a (task, space, seed) replacing the kept one; a run
+    not yet evaluated is left out."""
     from test_report import write_run
 
     report = _sample_report()
@@ -419,6 +420,7 @@ def test_a_sample_report_keeps_its_inputs_and_a_later_root_adds_to_them(tmp_path
     write_run(first / "runs", "reach", "jv", 0, {"sr_sim": 1.0, "er_final": 5.0})
     write_run(first / "runs", "reach", "cp", 0, {"sr_sim": 0.5, "er_final": 4.0})
     write_run(later / "runs", "reach", "cp", 0, {"sr_sim": 0.75, "er_final": 4.5})
+    (write_run(later / "runs", "reach", "cv", 0, {"sr_sim": 0.1}) / "metrics.json").unlink()  # still training
     (tmp_path / "README.md").write_text("no markers\n")
     monkeypatch.setattr(report, "ROOT", tmp_path)
     monkeypatch.setattr(report, "README", tmp_path / "README.md")
@@ -427,6 +429,7 @@ def test_a_sample_report_keeps_its_inputs_and_a_later_root_adds_to_them(tmp_path
         monkeypatch.setattr(sys, "argv", ["sample_report.py", *argv])
         report.main()
     runs = pd.read_csv(kept / "runs.csv").set_index("action_space")
+    assert not (kept / "runs" / "reach" / "cv").exists()
     assert sorted(runs.index) == ["cp", "jv"] and runs.loc["cp", "sr_sim"] == 0.75 and runs.loc["jv", "sr_sim"] == 1.0
     assert sorted(p.name for p in (kept / "runs" / "reach" / "cp" / "seed0").iterdir()) == [
         "config.yaml",
