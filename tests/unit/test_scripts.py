@@ -16,11 +16,16 @@ from pipeline.compose import compose_config
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _renderer():
-    spec = importlib.util.spec_from_file_location("render_benchmarks", ROOT / "scripts" / "render_benchmarks.py")
+def _script(name: str):
+    """scripts/<name>.py as a module."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _renderer():
+    return _script("render_benchmarks")
 
 
 def test_the_readme_learning_table_is_the_rendered_one():
@@ -33,10 +38,7 @@ def test_the_readme_learning_table_is_the_rendered_one():
 
 
 def _sample_report():
-    spec = importlib.util.spec_from_file_location("sample_report", ROOT / "scripts" / "sample_report.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _script("sample_report")
 
 
 def test_the_readme_sample_tables_are_the_reports():
