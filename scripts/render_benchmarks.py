@@ -187,8 +187,8 @@ def reruns_table(df: pd.DataFrame) -> str:
     for key, runs in known.groupby(RERUN_KEY, sort=False):
         if runs["commit"].nunique() < 2:
             continue
-        first, outcome = runs.iloc[0], ["sr_sim", "frames_to_80", "frames_to_95"]
-        same = all(runs[c].fillna(-1).eq(-1 if pd.isna(first[c]) else first[c]).all() for c in outcome)
+        outcome = ["sr_sim", "frames_to_80", "frames_to_95"]
+        same = bool((runs[outcome].nunique(dropna=False) == 1).all())  # a missing value matches only a missing one
         rows.append(
             dict(zip(RERUN_KEY[:3], key[:3]))
             | {
