@@ -96,9 +96,7 @@ def test_replace_between_keeps_what_is_outside_the_markers():
 
 def test_reward_terms_averages_each_term_per_window_of_frames():
 
-    spec = importlib.util.spec_from_file_location("reward_terms", ROOT / "scripts" / "reward_terms.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _script("reward_terms")
     log = pd.DataFrame(
         {
             "frames": [100, 200, 300, 400],
@@ -131,9 +129,7 @@ def _episode(episode, obj_x, goal_x, ee_x, success_at_end=False, steps=60):
 def test_push_episodes_names_how_each_episode_ended():
     import numpy as np
 
-    spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _script("push_episodes")
     evaluation = pd.concat(
         [
             _episode(0, (0.5, 0.4), 0.4, None, success_at_end=True),
@@ -280,9 +276,7 @@ def test_hand_tilt_is_zero_at_the_default_pose_and_follows_the_wrist():
 
     from pipeline.control.action_spaces import Q_DEFAULT
 
-    spec = importlib.util.spec_from_file_location("push_episodes", ROOT / "scripts" / "push_episodes.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _script("push_episodes")
     poses = np.tile(np.asarray(Q_DEFAULT, float), (3, 1))
     poses[1, 6] += 0.5
     poses[2, 5] += 0.3
