@@ -73,7 +73,10 @@ def marker(name: str) -> str:
 def main() -> None:
     args = sys.argv[1:]
     if "--" in args:
-        roots, name = [Path(a) for a in args[: args.index("--")]], args[args.index("--") + 1]
+        split = args.index("--")
+        if split == 0 or split != len(args) - 2:
+            sys.exit(f"error: {' '.join(args)}: give ROOT [ROOT ...] -- NAME (NAME: the report's folder under docs/)")
+        roots, name = [Path(a) for a in args[:split]], args[split + 1]
     else:
         roots = [Path(args[0] if args else "outputs/sample")]
         name = args[1] if len(args) > 1 else "sample"

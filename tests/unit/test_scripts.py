@@ -456,3 +456,10 @@ def test_reruns_table_says_whether_a_rerun_ended_where_its_first_run_did():
         and lines["jv"].rstrip(" |").endswith("yes")
         and lines["cp"].rstrip(" |").endswith("no")
     )
+
+
+@pytest.mark.parametrize("argv", [["a", "--"], ["--", "s"], ["a", "--", "s", "t"]])
+def test_sample_report_names_a_malformed_command_line(argv, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["sample_report.py", *argv])
+    with pytest.raises(SystemExit, match=r"give ROOT \[ROOT \.\.\.\] -- NAME"):
+        _sample_report().main()
