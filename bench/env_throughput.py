@@ -16,7 +16,9 @@ the resting scene: its own work, and whatever more a moving, resetting arm costs
     python bench/env_throughput.py --gym --tasks reach --spaces jv   # one Gymnasium env (gymnasium.make), N=1
 
 With --gym the env is the single Gymnasium env of pipeline/gym (one world, the info dict with its
-constraint flags and distances, reset outside nothing: as a user's loop steps it), rows with "env": "gymnasium".
+constraint flags and distances, reset outside nothing: as a user's loop steps it), rows with "env": "gymnasium"
+and "steps_only_per_s": the same steps with the resets' time left out, as ../shared/peers/peer_throughput.py
+times its peers' steps_per_s (compare like with like).
 
 The env and its bounds are timed in alternating segments of 0.3 s, so that all see the
 same machine: on a shared 2-core VM a rate drifts by 30% within seconds, while their ratio holds;
@@ -144,14 +146,26 @@ class GymnasiumSingle:
             np.random.default_rng(0).uniform(-1, 1, (4096, self.env.action_space.shape[0])).astype(np.float32)
         )
         self.i = 0
+        # Its own clock of what run() did: all of it, and the resets in it (which ../shared/peers'
+        # benchmark keeps out of its steps_per_s: steps_only_per_s below is that rate).
+        self.steps, self.seconds, self.reset_seconds = 0, 0.0, 0.0
 
     def run(self, steps: int) -> None:
         env, actions = self.env, self.actions
+        start = time.perf_counter()
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(actions[self.i % len(actions)])
             self.i += 1
             if terminated or truncated:
+                reset_start = time.perf_counter()
                 env.reset()
+                self.reset_seconds += time.perf_counter() - reset_start
+        self.seconds += time.perf_counter() - start
+        self.steps += steps
+
+    def steps_only_per_s(self) -> float:
+        """Steps per second with the resets' time left out, as the peers' benchmark times a step."""
+        return self.steps / (self.seconds - self.reset_seconds)
 
     def close(self) -> None:
         self.env.close()
@@ -226,7 +240,8 @@ def main() -> None:
                         "batch_bound_steps_per_s": round(batch_rate),
                         "fraction_of_batch_bound": round(batch_fraction, 3),
                     }
-                    row |= {"env": "gymnasium"} if args.gym else {}
+                    if args.gym:
+                        row |= {"env": "gymnasium", "steps_only_per_s": round(env.steps_only_per_s())}
                     print(json.dumps(row | ({"repeat": repeat} if args.repeat > 1 else {})), flush=True)
                 env.close()
             bound.close(), batch_bound.close()
