@@ -207,6 +207,38 @@ def reruns_table(df: pd.DataFrame) -> str:
     )
 
 
+def precision_table(df: pd.DataFrame) -> str:
+    """Seeds trained in both precisions at today's setup (train.precision changes the setup id, so each
+    precision has its own): the final simulated success of each, the newest run of either, and bf16's
+    difference. A bf16 update rounds differently, so its run follows another trajectory from the first
+    update on; the table shows how far that moves a result, beside what a seed does."""
+    from pipeline.report.collect import space_sort_key
+
+    current = df[
+        [
+            isinstance(s, str) and s in current_setups(t, a)
+            for t, a, s in zip(df["task"], df["action_space"], df["setup"])
+        ]
+    ]
+    newest = current.drop_duplicates(["task", "action_space", "seed", "precision"], keep="last")
+    sr = newest.pivot_table(index=["task", "action_space", "seed"], columns="precision", values="sr_sim")
+    if not {"fp32", "bf16"} <= set(sr.columns) or sr[["fp32", "bf16"]].dropna().empty:
+        return "No seed trained in both precisions at today's setup yet."
+    both = (100 * sr[["fp32", "bf16"]].dropna()).reset_index()
+    both["order"] = both["action_space"].map(space_sort_key)
+    both = both.sort_values(["task", "order", "seed"]).drop(columns="order")
+    both["bf16 - fp32 [points]"] = both["bf16"] - both["fp32"]
+    summary = []
+    for task, runs in both.groupby("task", sort=False):
+        diff = runs["bf16 - fp32 [points]"]
+        summary.append(
+            f"{task}, {len(runs)} in both precisions: bf16 - fp32 a median {diff.median():+.1f} points "
+            f"({diff.min():+.1f} to {diff.max():+.1f})"
+        )
+    table = both.rename(columns={"fp32": "SR sim fp32 [%]", "bf16": "SR sim bf16 [%]"}).round(1)
+    return "; ".join(summary) + ".\n\n" + table.to_markdown(index=False)
+
+
 def readme_learning_table(df: pd.DataFrame) -> str:
     """The README's Results table: per space, both tasks' simulated success at the current defaults
     (median and min over the seeds measured), beside the paper's; '–' where no run is at the defaults."""
@@ -297,7 +329,13 @@ def main() -> None:
         render = {
             "env_throughput": env_table,
             "env_throughput_repeats": repeats_table,
-            "learning": lambda d: learning_table(d) + "\n\n### Reruns\n\n" + reruns_table(d),
+            "learning": lambda d: (
+                learning_table(d)
+                + "\n\n### Reruns\n\n"
+                + reruns_table(d)
+                + "\n\n### bf16 against fp32\n\n"
+                + precision_table(d)
+            ),
             "tune": tune_table,
         }.get(name, lambda d: d.to_markdown(index=False))
         parts += [render(df), ""]

@@ -463,3 +463,25 @@ def test_sample_report_names_a_malformed_command_line(argv, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["sample_report.py", *argv])
     with pytest.raises(SystemExit, match=r"give ROOT \[ROOT \.\.\.\] -- NAME"):
         _sample_report().main()
+
+
+def test_precision_table_pairs_the_seeds_trained_in_both_precisions_at_todays_setup(monkeypatch):
+    renderer = _renderer()
+    monkeypatch.setattr(renderer, "current_setups", lambda task, space: frozenset({"f32", "b16"}))
+    base = {"task": "push", "action_space": "jv"}
+    rows = pd.DataFrame(
+        [
+            base | {"seed": 0, "precision": "fp32", "setup": "f32", "sr_sim": 0.90},
+            base | {"seed": 0, "precision": "bf16", "setup": "b16", "sr_sim": 0.50},
+            base | {"seed": 0, "precision": "bf16", "setup": "b16", "sr_sim": 0.95},  # the newest run counts
+            base | {"seed": 1, "precision": "bf16", "setup": "b16", "sr_sim": 0.80},  # one precision only
+            base | {"seed": 2, "precision": "fp32", "setup": "old", "sr_sim": 0.10},  # another setup
+            base | {"seed": 2, "precision": "bf16", "setup": "b16", "sr_sim": 0.70},
+        ]
+    )
+    table = renderer.precision_table(rows)
+    assert table.startswith("push, 1 in both precisions: bf16 - fp32 a median +5.0 points (+5.0 to +5.0).")
+    (line,) = [line for line in table.splitlines() if line.startswith("| push")]
+    assert [cell.strip() for cell in line.strip("|").split("|")] == ["push", "jv", "0", "90", "95", "5"]
+    monkeypatch.setattr(renderer, "current_setups", lambda task, space: frozenset())
+    assert renderer.precision_table(rows).startswith("No seed")
