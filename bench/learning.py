@@ -3,7 +3,7 @@ simulation by the paper's protocol, and append one JSON line per run to docs/ben
 
     {"task", "action_space", "seed", "sr_sim", "final_distance_cm", "eval_episodes", "frames_to_80", "seconds_to_80",
      "frames_to_95", "seconds_to_95", "curve", "curve_points", "frames", "seconds", "frames_per_s", "precision",
-     "threads", "bf16_units", "overrides", "setup", "commit"}
+     "threads", "bf16_units", "load_mean", "cpus", "overrides", "setup", "commit"}
     push rows also: {"sr_first", "sr_start_inside", "sr_start_outside", "starts_outside", "train_success_last"}
 
 sr_sim is the eval_sim stage's success rate over eval_episodes episodes (reach: the 27-goal grid; push:
@@ -19,6 +19,9 @@ training starts them: sr_first), and the episodes whose box started inside or ou
 starts boxes in (task.object_low/high; starts_outside of them); train_success_last is the training
 episodes' success over the last 0.5M frames, with the stochastic policy.
 `curve_points` is that curve, [[frames, value], ...]: reach's every evaluation, push's mean per 0.25M frames.
+load_mean is the machine's 1-minute load average (os.getloadavg) sampled every 30 s while the run trains and
+evaluates, averaged, and cpus its CPU count: seconds are comparable only at a like load (on 2 CPUs, threads 1
+and load_mean about 2 is two runs at a time; rows before load_mean was recorded say it in the docs only).
 `setup` hashes the composed config the learning depends on (not the seed, threads or paths), so
 seeds measured at different commits of the same setup are rendered together.
 A long measurement is made in parts: each run appends its line as soon as it is done.
@@ -33,8 +36,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 import pandas as pd
@@ -153,6 +158,33 @@ def with_frames_to(rows: pd.DataFrame) -> pd.DataFrame:
     return rows.assign(**{f"frames_to_{p}": [frames_to(r, p / 100) for r in records] for p in (80, 95)})
 
 
+class LoadSampler:
+    """The machine's 1-minute load average, sampled every `interval` seconds in a background thread while
+    the `with` block runs (and once at its end): `mean` says how busy the CPUs were beside the run."""
+
+    def __init__(self, interval: float = 30.0):
+        self.interval, self.samples = interval, []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+
+    def _sample(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.samples.append(os.getloadavg()[0])
+
+    def __enter__(self) -> LoadSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.samples.append(os.getloadavg()[0])
+
+    @property
+    def mean(self) -> float:
+        return round(sum(self.samples) / len(self.samples), 2)
+
+
 def measure(
     task: str,
     space: str,
@@ -178,7 +210,8 @@ def measure(
         + thread_overrides
         + overrides
     )
-    run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
+    with LoadSampler() as load:
+        run_dir = run_stages(cfg)  # a finished run in `root` is reused (train resumes at its end)
     evaluation = pd.read_parquet(run_dir / "eval_sim.parquet")
     log = pd.read_csv(run_dir / "train.csv")
     curve = "sr_grid" if task == "reach" else "success"
@@ -203,6 +236,8 @@ def measure(
         "precision": resolve_precision(str(cfg.train.precision)),
         "threads": int(cfg.train.torch_threads),
         "bf16_units": cpu_bf16_units(),  # the machine's native bf16 (amx_bf16, avx512_bf16): seconds differ by it
+        "load_mean": load.mean,  # what ran beside it: seconds differ by it too
+        "cpus": os.cpu_count(),
         "overrides": overrides,
         "setup": setup_id(cfg),
         "commit": code or commit(),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import re
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -485,3 +486,16 @@ def test_precision_table_pairs_the_seeds_trained_in_both_precisions_at_todays_se
     assert [cell.strip() for cell in line.strip("|").split("|")] == ["push", "jv", "0", "90", "95", "5"]
     monkeypatch.setattr(renderer, "current_setups", lambda task, space: frozenset())
     assert renderer.precision_table(rows).startswith("No seed")
+
+
+def test_the_learning_bench_samples_the_load_while_a_run_goes_on():
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from learning import LoadSampler
+
+    with LoadSampler(interval=0.01) as load:
+        deadline = time.monotonic() + 0.2
+        while time.monotonic() < deadline:  # busy, so the samples are of a loaded CPU
+            pass
+    assert len(load.samples) >= 5 and not load._thread.is_alive()
+    assert load.mean == round(sum(load.samples) / len(load.samples), 2) and load.mean >= 0
