@@ -18,6 +18,13 @@ from pipeline.report import claims, collect, figures, tables
 __all__ = ["write_report", "claims", "collect", "figures", "tables"]
 
 
+def _shown(root: Path) -> str:
+    """A root as the report names it: relative to the working directory where it lies inside it, so a
+    committed report does not carry the path of the machine that made it."""
+    resolved = root.resolve()
+    return str(resolved.relative_to(Path.cwd())) if resolved.is_relative_to(Path.cwd()) else str(root)
+
+
 def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
     """Build the whole report from `runs_roots` (and the velocity-limit sweep in `robustness_roots`).
 
@@ -50,7 +57,7 @@ def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
     problems = study.problems + (sweep.problems if sweep else [])
     header = [
         f"Runs read: {len(study.runs)} ({int(study.runs['evaluated'].sum())} evaluated policies) "
-        f"from {', '.join(map(str, collect.as_roots(runs_roots))) or 'no roots'}; "
+        f"from {', '.join(map(_shown, collect.as_roots(runs_roots))) or 'no roots'}; "
         f"velocity-limit sweep runs: {len(sweep.runs) if sweep else 0}.",
         "The last column applies the same rules to the paper's Table `tab:sim2real` "
         "(rules that need learning curves or NTE have no data there).",
@@ -59,7 +66,7 @@ def write_report(runs_roots, out_dir, robustness_roots: Iterable = ()) -> dict:
     ]
     paths["claims_md"] = claims.write_claims(ours, on_paper, out_dir, header)
     paths["runs_csv"] = out_dir / "runs.csv"
-    study.runs.to_csv(paths["runs_csv"], index=False)
+    study.runs.assign(path=[_shown(Path(run)) for run in study.runs["path"]]).to_csv(paths["runs_csv"], index=False)
     return {
         **paths,
         "figures": figure_paths,

@@ -443,7 +443,7 @@ def test_velocity_robustness_follows_the_sweep():
 # --- partial data --------------------------------------------------------------------------------
 
 
-def test_a_single_run_still_makes_a_report(tmp_path):
+def test_a_single_run_still_makes_a_report(tmp_path, monkeypatch):
     write_run(
         tmp_path / "runs",
         "reach",
@@ -460,8 +460,10 @@ def test_a_single_run_still_makes_a_report(tmp_path):
         },
         curve_for(5.0, 1e5),
     )
+    monkeypatch.chdir(tmp_path)
     result = write_report(tmp_path / "runs", tmp_path / "out")
     assert result["n_runs"] == 1
+    assert pd.read_csv(tmp_path / "out" / "runs.csv")["path"].tolist() == ["runs/reach/jv/seed0"]  # relative
     assert set(result["claims"].values()) <= {claims.INSUFFICIENT, claims.SUPPORTED, claims.NOT_SUPPORTED}
     assert result["claims"]["jv_lowest_ecv"] == claims.INSUFFICIENT
     assert result["claims"]["oi_delta_jv_more_robust"] == claims.INSUFFICIENT
@@ -474,10 +476,13 @@ def test_a_single_run_still_makes_a_report(tmp_path):
     assert "robustness_velocity_limit.png: not drawn, no data for it" in result["missing"]
 
 
-def test_no_runs_at_all(tmp_path):
+def test_no_runs_at_all(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with pytest.warns(IncompleteRunWarning):
         result = write_report([tmp_path / "nothing"], tmp_path / "out")
     assert result["n_runs"] == 0 and result["figures"] == []
+    # A root inside the working directory is named relative to it: no machine's path in a committed report.
+    assert "Runs read: 0 (0 evaluated policies) from nothing;" in (tmp_path / "out" / "claims.md").read_text()
     assert set(result["claims"].values()) == {claims.INSUFFICIENT}
     assert "No runs were found" in (tmp_path / "out" / "table.md").read_text()
 
