@@ -112,14 +112,19 @@ def current_setups(task: str, space: str) -> frozenset[str]:
     return setup_ids(compose_config([f"task={task}", f"action_space={space}"]))
 
 
-def at_defaults(df: pd.DataFrame) -> pd.Series:
-    """Rows whose run used a pair's defaults: no overrides, or overrides that the defaults have since
-    adopted (their setup id is the pair's current one)."""
+def at_current_setup(df: pd.DataFrame) -> pd.Series:
+    """Rows whose setup id is their pair's current one (rows without a setup id are not)."""
     current = [
         isinstance(setup, str) and setup in current_setups(task, space)
         for task, space, setup in zip(df["task"], df["action_space"], df.get("setup", [None] * len(df)))
     ]
-    return df["overrides"].map(lambda o: not o) | pd.Series(current, index=df.index)
+    return pd.Series(current, index=df.index, dtype=bool)
+
+
+def at_defaults(df: pd.DataFrame) -> pd.Series:
+    """Rows whose run used a pair's defaults: no overrides, or overrides that the defaults have since
+    adopted (their setup id is the pair's current one)."""
+    return df["overrides"].map(lambda o: not o) | at_current_setup(df)
 
 
 def learning_table(df: pd.DataFrame) -> str:
@@ -214,13 +219,7 @@ def precision_table(df: pd.DataFrame) -> str:
     update on; the table shows how far that moves a result, beside what a seed does."""
     from pipeline.report.collect import space_sort_key
 
-    current = df[
-        [
-            isinstance(s, str) and s in current_setups(t, a)
-            for t, a, s in zip(df["task"], df["action_space"], df["setup"])
-        ]
-    ]
-    newest = current.drop_duplicates(["task", "action_space", "seed", "precision"], keep="last")
+    newest = df[at_current_setup(df)].drop_duplicates(["task", "action_space", "seed", "precision"], keep="last")
     sr = newest.pivot_table(index=["task", "action_space", "seed"], columns="precision", values="sr_sim")
     if not {"fp32", "bf16"} <= set(sr.columns) or sr[["fp32", "bf16"]].dropna().empty:
         return "No seed trained in both precisions at today's setup yet."
